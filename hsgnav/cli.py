@@ -1,0 +1,353 @@
+"""The ``hsgnav`` command: everything a user does, one subcommand each.
+
+    hsgnav demo                          houses + episodes + oracle over Zenoh, metrics
+    hsgnav scenes generate|show          seeded houses; a labelled top-down PNG
+    hsgnav episodes generate             ObjectNav episodes with FMM geodesics
+    hsgnav eval --episodes F --scenes D  run a set through the services, write tables
+    hsgnav run --data D                  the runner alone, against running services
+    hsgnav launch [SERVICE ...]          the compose services as local processes
+    hsgnav sim | planner                 one service (also: python -m services.sim)
+    hsgnav router                        a Zenoh router for local runs
+    hsgnav info                          @rpc/info of every live service
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+log = logging.getLogger("hsgnav")
+
+DEMO_HOUSES = 3
+DEMO_EPISODES_PER_HOUSE = 2
+DEMO_SEED = 0
+
+
+# --- data ---------------------------------------------------------------------------------
+
+def cmd_scenes_generate(args: argparse.Namespace) -> int:
+    from hsgnav.scene.generator import generate_houses
+    from hsgnav.scene.model import save_scene
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for scene in generate_houses(args.count, args.seed, prefix=args.prefix):
+        save_scene(scene, out / f"{scene.id}.scene.json")
+        print(f"wrote {out / f'{scene.id}.scene.json'} ({len(scene.rooms)} rooms, "
+              f"{len(scene.objects)} objects)")
+    return 0
+
+
+def cmd_scenes_show(args: argparse.Namespace) -> int:
+    from hsgnav.scene.model import load_scene
+    from hsgnav.scene.topdown import save_scene_topdown
+
+    scene = load_scene(args.scene)
+    out = Path(args.out or Path(args.scene).with_suffix(".png"))
+    save_scene_topdown(scene, out, px_per_m=args.px_per_m)
+    print(f"wrote {out}")
+    return 0
+
+
+def scene_files(scenes_dir: Path) -> list[Path]:
+    files = sorted(scenes_dir.glob("*.scene.json"))
+    if not files:
+        raise SystemExit(f"no *.scene.json files in {scenes_dir}")
+    return files
+
+
+def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int) -> int:
+    from hsgnav.episodes.generate import generate_episodes
+    from hsgnav.episodes.model import save_episodes
+    from hsgnav.scene.model import load_scene
+
+    episodes = []
+    for i, path in enumerate(scene_files(scenes_dir)):
+        scene = load_scene(path)
+        episodes += generate_episodes(scene, count=per_scene, seed=seed + i)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    save_episodes(episodes, out)
+    return len(episodes)
+
+
+def cmd_episodes_generate(args: argparse.Namespace) -> int:
+    n = generate_episode_file(Path(args.scenes), Path(args.out), args.per_scene, args.seed)
+    print(f"wrote {n} episodes to {args.out}")
+    return 0
+
+
+def prepare_demo(data_dir: Path, *, houses: int = DEMO_HOUSES,
+                 per_house: int = DEMO_EPISODES_PER_HOUSE, seed: int = DEMO_SEED) -> Path:
+    """Generate the demo houses and episodes under ``data_dir`` unless already there."""
+    from hsgnav.scene.generator import generate_houses
+    from hsgnav.scene.model import save_scene
+
+    manifest = {"houses": houses, "per_house": per_house, "seed": seed}
+    marker = data_dir / "demo.json"
+    episodes = data_dir / "demo.episodes.json"
+    if marker.is_file() and episodes.is_file() and json.loads(marker.read_text()) == manifest:
+        return episodes
+    scenes_dir = data_dir / "scenes"
+    scenes_dir.mkdir(parents=True, exist_ok=True)
+    for old in scenes_dir.glob("demo_*.scene.json"):
+        old.unlink()
+    for scene in generate_houses(houses, seed, prefix="demo"):
+        save_scene(scene, scenes_dir / f"{scene.id}.scene.json")
+    generate_episode_file(scenes_dir, episodes, per_house, seed)
+    marker.write_text(json.dumps(manifest) + "\n")
+    return episodes
+
+
+# --- running episodes ---------------------------------------------------------------------
+
+async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps: int,
+                        zenoh_env: dict[str, str] | None, progress: bool,
+                        wait_s: float = 120.0):
+    import os
+
+    from tqdm import tqdm
+
+    from hsgnav.report import ROW_HEADER, markdown_table, result_row, write_results
+    from hsgnav.runner import Runner, wait_for_services
+    from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.node import Node
+    config = load_config(ServiceConfig, "runner", environ={**os.environ, **(zenoh_env or {})})
+    node = await Node.open(config.zenoh, config.robot)
+    try:
+        await wait_for_services(node, ["sim", "planner"], wait_s)
+        runner = Runner(node, max_steps=max_steps)
+        bar = tqdm(total=len(episodes), disable=not progress, unit="ep", file=sys.stderr)
+        rows = []
+
+        def on_result(result) -> None:
+            rows.append(result_row(result))
+            bar.update(1)
+            if not progress:
+                print(" | ".join(rows[-1]), flush=True)
+
+        results = await runner.run(episodes, on_result)
+        bar.close()
+    finally:
+        await node.close()
+    print(markdown_table(ROW_HEADER, rows))
+    if out_dir is not None:
+        summary = write_results(out_dir, agent, results)
+    else:
+        from hsgnav.metrics import summarize
+        summary = summarize([r.metrics for r in results if r.metrics is not None])
+    from hsgnav.report import SUMMARY_HEADER, summary_rows
+    print()
+    print(markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)))
+    return results
+
+
+def run_with_services(episodes, *, data_dir: Path, scenes_dir: Path, agent: str,
+                      out_dir: Path | None, max_steps: int, progress: bool) -> int:
+    """Launch router, sim and planner from compose.yaml locally, run, stop them."""
+    from hsgnav.launcher import LocalLauncher
+
+    extra = {"HSGNAV_SIM__SCENES_DIR": str(scenes_dir.resolve()),
+             "HSGNAV_PLANNER__AGENT": agent}
+    start = time.monotonic()
+    with LocalLauncher(["router", "sim", "planner"], data_dir=data_dir,
+                       extra_env=extra) as launcher:
+        results = asyncio.run(_run_episodes(
+            episodes, agent=agent, out_dir=out_dir, max_steps=max_steps,
+            zenoh_env=launcher.client_env(), progress=progress))
+        launcher.check_running()
+    print(f"\n{len(results)} episodes in {time.monotonic() - start:.1f} s "
+          f"(service logs in {launcher.log_dir})")
+    return 0 if all(r.metrics is not None for r in results) else 1
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from hsgnav.episodes.model import load_episodes
+
+    data_dir = Path(args.data)
+    episodes_file = prepare_demo(data_dir, houses=args.houses, per_house=args.per_house,
+                                 seed=args.seed)
+    episodes = load_episodes(episodes_file)
+    print(f"demo: {len(episodes)} ObjectNav episodes in {args.houses} houses "
+          f"({data_dir}), agent oracle (ground truth: a labelled upper bound)")
+    return run_with_services(episodes, data_dir=data_dir, scenes_dir=data_dir / "scenes",
+                             agent="oracle", out_dir=data_dir / "results" / "oracle",
+                             max_steps=args.max_steps, progress=False)
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from hsgnav.episodes.model import load_episodes
+
+    episodes = load_episodes(args.episodes)[: args.limit]
+    out_dir = Path(args.out) / args.agent
+    return run_with_services(episodes, data_dir=Path(args.out), scenes_dir=Path(args.scenes),
+                             agent=args.agent, out_dir=out_dir, max_steps=args.max_steps,
+                             progress=not args.no_progress)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """The runner alone (compose's runner service): services are already up."""
+    from hsgnav.episodes.model import load_episodes
+
+    data_dir = Path(args.data)
+    if args.prepare_demo:
+        episodes_file = prepare_demo(data_dir)
+    else:
+        episodes_file = Path(args.episodes or data_dir / "demo.episodes.json")
+    episodes = load_episodes(episodes_file)[: args.limit]
+    results = asyncio.run(_run_episodes(episodes, agent=args.agent,
+                                        out_dir=data_dir / "results" / args.agent,
+                                        max_steps=args.max_steps, zenoh_env=None,
+                                        progress=False, wait_s=args.wait_s))
+    return 0 if all(r.metrics is not None for r in results) else 1
+
+
+def cmd_launch(args: argparse.Namespace) -> int:
+    from hsgnav.launcher import LocalLauncher
+
+    names = args.services or ["router", "sim", "planner"]
+    launcher = LocalLauncher(names, data_dir=args.data)
+    launcher.start()
+    print(f"started {', '.join(names)}; zenoh endpoint {launcher.endpoint()}; "
+          f"logs in {launcher.log_dir}; Ctrl-C stops")
+    try:
+        while True:
+            launcher.check_running()
+            time.sleep(1.0)
+    except KeyboardInterrupt:
+        pass
+    finally:
+        print(launcher.stop())
+    return 0
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    import msgspec
+
+    from hsgnav.contracts.messages import InfoRequest
+    from hsgnav.contracts.registry import info_channel
+    from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.node import Node, RpcError
+
+    async def main() -> None:
+        config = load_config(ServiceConfig, "runner")
+        node = await Node.open(config.zenoh, config.robot)
+        try:
+            for name in await node.alive_services():
+                try:
+                    info = await node.request(info_channel(name), InfoRequest(), 5.0)
+                    print(json.dumps(msgspec.to_builtins(info)))
+                except RpcError as exc:
+                    print(f"{name}: {exc}")
+        finally:
+            await node.close()
+
+    asyncio.run(main())
+    return 0
+
+
+def cmd_service(args: argparse.Namespace) -> int:
+    if args.command == "sim":
+        from services.sim.service import main as service
+    else:
+        from services.planner.service import main as service
+    return service(["--config", args.config] if args.config else [])
+
+
+def cmd_router(args: argparse.Namespace) -> int:
+    from hsgnav.router import run_router
+
+    return run_router(args.listen)
+
+
+# --- parser -------------------------------------------------------------------------------
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="hsgnav", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("-v", "--verbose", action="store_true")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="oracle ObjectNav episodes end to end over Zenoh")
+    demo.add_argument("--data", default="runs/demo", help="working folder (default %(default)s)")
+    demo.add_argument("--houses", type=int, default=DEMO_HOUSES)
+    demo.add_argument("--per-house", type=int, default=DEMO_EPISODES_PER_HOUSE)
+    demo.add_argument("--seed", type=int, default=DEMO_SEED)
+    demo.add_argument("--max-steps", type=int, default=500)
+    demo.set_defaults(func=cmd_demo)
+
+    scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(
+        dest="scenes_command", required=True)
+    gen = scenes.add_parser("generate", help="seeded furnished houses (hsgnav-scene/1)")
+    gen.add_argument("--count", type=int, required=True)
+    gen.add_argument("--seed", type=int, required=True)
+    gen.add_argument("--out", required=True)
+    gen.add_argument("--prefix", default="house")
+    gen.set_defaults(func=cmd_scenes_generate)
+    show = scenes.add_parser("show", help="top-down PNG of a scene file")
+    show.add_argument("scene")
+    show.add_argument("--out")
+    show.add_argument("--px-per-m", type=float, default=40.0)
+    show.set_defaults(func=cmd_scenes_show)
+
+    eps = sub.add_parser("episodes", help="generate episodes").add_subparsers(
+        dest="episodes_command", required=True)
+    egen = eps.add_parser("generate", help="ObjectNav episodes for every scene of a folder")
+    egen.add_argument("--scenes", required=True, help="folder of *.scene.json")
+    egen.add_argument("--per-scene", type=int, default=10)
+    egen.add_argument("--seed", type=int, default=0)
+    egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")
+    egen.set_defaults(func=cmd_episodes_generate)
+
+    ev = sub.add_parser("eval", help="run an episode set through the services")
+    ev.add_argument("--episodes", required=True)
+    ev.add_argument("--scenes", required=True)
+    ev.add_argument("--agent", default="oracle", choices=["oracle"])
+    ev.add_argument("--out", default="runs/eval")
+    ev.add_argument("--limit", type=int)
+    ev.add_argument("--max-steps", type=int, default=500)
+    ev.add_argument("--no-progress", action="store_true")
+    ev.set_defaults(func=cmd_eval)
+
+    run = sub.add_parser("run", help="the runner alone, against services already running")
+    run.add_argument("--data", default="data")
+    run.add_argument("--episodes")
+    run.add_argument("--prepare-demo", action="store_true")
+    run.add_argument("--agent", default="oracle")
+    run.add_argument("--limit", type=int)
+    run.add_argument("--max-steps", type=int, default=500)
+    run.add_argument("--wait-s", type=float, default=120.0)
+    run.set_defaults(func=cmd_run)
+
+    launch = sub.add_parser("launch", help="run compose services as local processes")
+    launch.add_argument("services", nargs="*")
+    launch.add_argument("--data", default="data")
+    launch.set_defaults(func=cmd_launch)
+
+    for name in ("sim", "planner"):
+        svc = sub.add_parser(name, help=f"run the {name} service")
+        svc.add_argument("--config")
+        svc.set_defaults(func=cmd_service)
+
+    router = sub.add_parser("router", help="a Zenoh router (Python session, router mode)")
+    router.add_argument("--listen", action="append", default=None)
+    router.set_defaults(func=cmd_router)
+
+    info = sub.add_parser("info", help="@rpc/info of every live service")
+    info.set_defaults(func=cmd_info)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "router" and not args.listen:
+        args.listen = ["tcp/127.0.0.1:7447"]
+    if args.command not in ("sim", "planner"):
+        logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                            format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return args.func(args)

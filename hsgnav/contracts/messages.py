@@ -1,0 +1,244 @@
+"""Typed wire messages of contract ``@v1``.
+
+Rules (see docs/ARCHITECTURE.md):
+- one class per message; names carry units and frames (``yaw_rad``, ``depth_m``);
+- within ``@v1`` changes are additive only: new fields get defaults, no field is removed or
+  retyped. Unknown fields are ignored at decode so that newer senders work with older
+  receivers; missing or mistyped fields are a :class:`~hsgnav.contracts.ContractError`
+  naming the field;
+- arrays are :class:`~hsgnav.contracts.arrays.NDArray` (bytes + dtype + shape).
+"""
+
+from __future__ import annotations
+
+from enum import StrEnum
+
+import msgspec
+
+from hsgnav.contracts.arrays import NDArray
+
+
+class Message(msgspec.Struct, kw_only=True, frozen=True):
+    """Base of every wire message. ``validate`` checks what types alone cannot."""
+
+    def validate(self) -> None:  # noqa: B027 - optional hook, most messages need none
+        """Raise ``ValueError`` naming the field when a value is out of its domain."""
+
+
+# --- errors and service info -------------------------------------------------------------
+
+
+class ErrorCode(StrEnum):
+    """Why a request failed; every RPC ends in a reply or one of these."""
+
+    BAD_REQUEST = "bad_request"      # undecodable or invalid request payload
+    TOO_LARGE = "too_large"          # payload above the channel's size limit
+    NOT_FOUND = "not_found"          # unknown episode, scene or object
+    CONFLICT = "conflict"            # e.g. a step for another step number or episode
+    UNAVAILABLE = "unavailable"      # the service cannot answer now (starting, no episode)
+    TIMEOUT = "timeout"              # no reply within the caller's deadline
+    INTERNAL = "internal"            # a bug on the serving side; logged there
+
+
+class ErrorReply(Message):
+    code: ErrorCode
+    message: str
+    field: str | None = None
+    key: str = ""
+
+
+class InfoRequest(Message):
+    pass
+
+
+class ServiceInfo(Message):
+    name: str
+    version: str
+    contract_major: int
+    config_digest: str
+    started_at_ns: int
+    pid: int
+    robot: str
+    counters: dict[str, int] = {}
+
+
+# --- geometry ------------------------------------------------------------------------------
+
+
+class Pose(Message):
+    """Agent pose in the world frame (metres, z up); the camera is at ``camera_height_m``."""
+
+    x_m: float
+    y_m: float
+    yaw_rad: float
+
+
+class CameraInfo(Message):
+    width_px: int
+    height_px: int
+    hfov_deg: float
+    fx_px: float
+    fy_px: float
+    cx_px: float
+    cy_px: float
+    camera_height_m: float
+    min_depth_m: float
+    max_depth_m: float
+
+
+# --- episodes ------------------------------------------------------------------------------
+
+
+class Action(StrEnum):
+    STOP = "stop"
+    MOVE_FORWARD = "move_forward"
+    TURN_LEFT = "turn_left"
+    TURN_RIGHT = "turn_right"
+
+
+class EpisodeSpec(Message):
+    """One episode of an ``hsgnav-episodes/1`` file, as the runner sends it to the sim."""
+
+    episode_id: str
+    scene_id: str
+    task: str
+    start_position: tuple[float, float]
+    start_yaw_rad: float
+    object_category: str
+    goal_object_ids: list[str]
+    instance_text: str | None = None
+
+    def validate(self) -> None:
+        if self.task not in ("objectnav", "textnav"):
+            raise ValueError(f"task: must be objectnav|textnav, got '{self.task}'")
+        if not self.goal_object_ids:
+            raise ValueError("goal_object_ids: needs at least one goal object")
+
+
+class ResetRequest(Message):
+    episode: EpisodeSpec
+    max_steps: int = 500
+
+    def validate(self) -> None:
+        try:
+            self.episode.validate()
+        except ValueError as exc:
+            raise ValueError(f"episode.{exc}") from None
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps: must be >= 1, got {self.max_steps}")
+
+
+class EpisodeInfo(Message):
+    """What an agent may know about the episode: the task, never its ground truth."""
+
+    episode_uid: str
+    episode_id: str
+    scene_id: str
+    task: str
+    object_category: str
+    instance_text: str | None
+    max_steps: int
+    camera: CameraInfo
+    agent_radius_m: float
+    agent_height_m: float
+    forward_step_m: float
+    turn_angle_deg: float
+
+
+class ResetReply(Message):
+    info: EpisodeInfo
+    pose: Pose
+
+
+class StepRequest(Message):
+    """Apply ``action`` at step ``step`` of episode ``episode_uid`` (idempotent by step)."""
+
+    episode_uid: str
+    step: int
+    action: Action
+
+
+class StepReply(Message):
+    episode_uid: str
+    step: int            # the step the episode is at after the action (observation index)
+    pose: Pose
+    collided: bool
+    done: bool
+    replayed: bool = False   # True when the request repeated an already-applied step
+
+
+class Observation(Message):
+    """Posed RGB-D + instance segmentation at step ``step`` (published once per step)."""
+
+    episode_uid: str
+    step: int
+    stamp_ns: int
+    pose: Pose
+    rgb: NDArray            # uint8 [H, W, 3]
+    depth_m: NDArray        # float32 [H, W], metres along the optical axis, 0 = no reading
+    instance_id: NDArray    # uint16 [H, W], 0 = no object, k+1 = k-th object of the scene
+    collided: bool = False  # the action that led here hit something
+    done: bool = False
+
+    def validate(self) -> None:
+        for name in ("rgb", "depth_m", "instance_id"):
+            getattr(self, name).validate(name)
+        if self.rgb.dtype != "uint8" or len(self.rgb.shape) != 3 or self.rgb.shape[2] != 3:
+            raise ValueError(f"rgb: expected uint8 [H, W, 3], got {self.rgb.dtype} "
+                             f"{self.rgb.shape}")
+        hw = self.rgb.shape[:2]
+        if self.depth_m.dtype != "float32" or self.depth_m.shape != hw:
+            raise ValueError(f"depth_m: expected float32 {hw}, got {self.depth_m.dtype} "
+                             f"{self.depth_m.shape}")
+        if self.instance_id.dtype != "uint16" or self.instance_id.shape != hw:
+            raise ValueError(f"instance_id: expected uint16 {hw}, got "
+                             f"{self.instance_id.dtype} {self.instance_id.shape}")
+
+
+class EpisodeStatus(Message):
+    """Published by the sim when an episode starts and when it ends."""
+
+    episode_uid: str
+    episode_id: str
+    step: int
+    done: bool
+    reason: str = ""    # "started" | "stop" | "max_steps"
+
+
+class EpisodeMetrics(Message):
+    """Habitat metrics of one finished episode (see hsgnav.metrics for definitions)."""
+
+    episode_uid: str
+    episode_id: str
+    scene_id: str
+    object_category: str
+    success: bool           # stop called within 0.1 m (geodesic) of a view point
+    success_0_2m: bool      # the same at 0.2 m
+    spl: float
+    spl_0_2m: float
+    soft_spl: float
+    dtg_m: float            # final geodesic distance to the nearest view point
+    d0_m: float             # geodesic distance from the start
+    path_length_m: float
+    steps: int
+    collisions: int
+    stop_called: bool
+
+
+class MetricsRequest(Message):
+    episode_uid: str
+
+
+class GroundTruthRequest(Message):
+    """Labelled oracle access: only oracle baselines may call it."""
+
+    episode_uid: str
+
+
+class GroundTruthReply(Message):
+    episode_uid: str
+    goal_object_ids: list[str]
+    origin_xy_m: tuple[float, float]
+    cell_m: float
+    distance_to_goal_m: NDArray   # float32 [rows, cols] geodesic field, inf = unreachable
+    navigable: NDArray            # bool [rows, cols]

@@ -1,0 +1,103 @@
+"""The one registry binding every key expression to its message type and delivery policy.
+
+Keys are ``hsgnav/@v1/{robot}/{service}/{stream}``; procedures live under
+``…/{service}/@rpc/{procedure}`` and liveliness at ``…/{service}/@alive``. ``@`` chunks
+are verbatim in Zenoh (wildcards never match them), so ``@v1`` and ``@v2`` never mix.
+``{robot}`` scopes one pipeline: tests and evaluation workers each use their own.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+
+from hsgnav.contracts import messages as m
+
+KEY_PREFIX = "hsgnav/@v1"
+MiB = 1 << 20
+
+
+class Kind(StrEnum):
+    PUB = "pub"    # publish / subscribe stream
+    RPC = "rpc"    # request / reply procedure
+
+
+class Overflow(StrEnum):
+    """What a receiving queue does when it is full (never silently)."""
+
+    DROP_OLDEST = "drop_oldest"   # keep the newest items; each drop is counted and logged
+    REJECT_NEW = "reject_new"     # keep what is queued; the new item is counted and logged
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One key expression of the contract.
+
+    ``block`` selects Zenoh congestion control BLOCK on the sender (frames and actions
+    must not be dropped under load; Zenoh's default DROP loses multi-MB puts).
+    ``queue_size``/``overflow`` bound the receiver's hand-off queue.
+    ``max_payload_bytes`` rejects oversized payloads before decoding.
+    """
+
+    name: str
+    service: str
+    path: str                       # "observation" or "@rpc/step"
+    kind: Kind
+    message_type: type[m.Message]
+    reply_type: type[m.Message] | None = None
+    block: bool = True
+    queue_size: int = 64
+    overflow: Overflow = Overflow.REJECT_NEW
+    max_payload_bytes: int = 1 * MiB
+    description: str = ""
+
+    def key(self, robot: str) -> str:
+        check_chunk(robot, "robot")
+        return f"{KEY_PREFIX}/{robot}/{self.service}/{self.path}"
+
+
+def check_chunk(value: str, what: str) -> None:
+    """A key chunk must be non-empty and free of Zenoh's special characters."""
+    if not value or any(c in value for c in "/*$?#@ "):
+        raise ValueError(f"{what} '{value}' is not a valid key chunk "
+                         "(non-empty, no '/', '*', '$', '?', '#', '@' or spaces)")
+
+
+def info_channel(service: str) -> Channel:
+    return Channel(f"{service}.info", service, "@rpc/info", Kind.RPC, m.InfoRequest,
+                   m.ServiceInfo, description="name, version, contract major, config digest")
+
+
+def alive_key(robot: str, service: str) -> str:
+    check_chunk(robot, "robot")
+    return f"{KEY_PREFIX}/{robot}/{service}/@alive"
+
+
+_SIM = [
+    Channel("sim.observation", "sim", "observation", Kind.PUB, m.Observation,
+            queue_size=8, overflow=Overflow.DROP_OLDEST, max_payload_bytes=64 * MiB,
+            description="posed RGB-D + instance segmentation, one per step"),
+    Channel("sim.episode_status", "sim", "episode_status", Kind.PUB, m.EpisodeStatus,
+            queue_size=256, description="episode started / ended"),
+    Channel("sim.reset", "sim", "@rpc/reset", Kind.RPC, m.ResetRequest, m.ResetReply,
+            description="load the scene if needed, place the agent, publish step 0"),
+    Channel("sim.step", "sim", "@rpc/step", Kind.RPC, m.StepRequest, m.StepReply,
+            description="apply one action at a step number (idempotent by step)"),
+    Channel("sim.metrics", "sim", "@rpc/metrics", Kind.RPC, m.MetricsRequest,
+            m.EpisodeMetrics, description="metrics of a finished episode"),
+    Channel("sim.ground_truth", "sim", "@rpc/ground_truth", Kind.RPC, m.GroundTruthRequest,
+            m.GroundTruthReply, max_payload_bytes=1 * MiB,
+            description="labelled oracle access to the goal distance field"),
+]
+
+CHANNELS: dict[str, Channel] = {c.name: c for c in _SIM}
+SERVICES = ("sim", "planner")
+for _service in SERVICES:
+    CHANNELS[f"{_service}.info"] = info_channel(_service)
+
+
+def channel(name: str) -> Channel:
+    try:
+        return CHANNELS[name]
+    except KeyError:
+        raise KeyError(f"no channel '{name}' in the registry ({', '.join(CHANNELS)})") from None

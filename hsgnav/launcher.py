@@ -1,0 +1,205 @@
+"""Run the services that ``compose.yaml`` declares as local processes.
+
+The compose file is the single source of the service commands: the launcher reads each
+service's ``command`` and ``environment`` (or ``x-local-command`` where a container image
+has no local equivalent, i.e. the Zenoh router) and rewrites only what differs between
+containers and one host:
+
+- endpoints ``tcp/<service>:<port>`` and ``tcp/0.0.0.0:<port>`` → ``tcp/127.0.0.1:<free port>``
+  (one free port per compose port, so several launches can run side by side);
+- a bind-mounted container path (``./data:/data``) → the host folder given as ``data_dir``;
+- the ``hsgnav`` executable → this interpreter's ``-m hsgnav``.
+
+Processes stop with SIGTERM and are killed if still alive after the grace period.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+_ENDPOINT = re.compile(r"tcp/([A-Za-z0-9_.-]+):(\d+)")
+
+
+def default_compose_path() -> Path:
+    return Path(__file__).resolve().parents[1] / "compose.yaml"
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+@dataclass(frozen=True)
+class LaunchSpec:
+    name: str
+    argv: list[str]
+    env: dict[str, str]
+
+
+def load_compose(path: str | Path) -> dict[str, Any]:
+    data = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+    if not isinstance(data, dict) or not isinstance(data.get("services"), dict):
+        raise ValueError(f"{path}: not a compose file (no 'services' mapping)")
+    return data
+
+
+def _environment(raw: Any) -> dict[str, str]:
+    if raw is None:
+        return {}
+    if isinstance(raw, list):  # ["KEY=value", ...]
+        return dict(item.split("=", 1) for item in raw)
+    return {str(k): "" if v is None else str(v) for k, v in raw.items()}
+
+
+class Rewriter:
+    """Maps container-world strings (hosts, ports, mount paths) to this host."""
+
+    def __init__(self, services: set[str], mounts: dict[str, Path]) -> None:
+        self.services = services
+        self.mounts = mounts
+        self.ports: dict[str, int] = {}
+
+    def local_port(self, port: str) -> int:
+        if port not in self.ports:
+            self.ports[port] = free_port()
+        return self.ports[port]
+
+    def endpoint(self, port: str) -> str:
+        return f"tcp/127.0.0.1:{self.local_port(port)}"
+
+    def __call__(self, text: str) -> str:
+        def sub(match: re.Match) -> str:
+            host, port = match.group(1), match.group(2)
+            if host in self.services or host in ("0.0.0.0", "localhost", "127.0.0.1"):
+                return self.endpoint(port)
+            return match.group(0)
+
+        text = _ENDPOINT.sub(sub, text)
+        for container, host in self.mounts.items():
+            if text == container or text.startswith(container + "/"):
+                text = str(host) + text[len(container):]
+        return text
+
+
+def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
+                 extra_env: dict[str, str] | None = None,
+                 rewriter: Rewriter | None = None) -> tuple[list[LaunchSpec], Rewriter]:
+    services = compose["services"]
+    unknown = [n for n in names if n not in services]
+    if unknown:
+        raise KeyError(f"compose.yaml has no service {', '.join(unknown)} "
+                       f"(has {', '.join(services)})")
+    mounts: dict[str, Path] = {}
+    for service in services.values():
+        for volume in service.get("volumes", []) or []:
+            if isinstance(volume, str) and ":" in volume:
+                mounts[volume.split(":")[1]] = data_dir
+    rewriter = rewriter or Rewriter(set(services), mounts)
+    specs = []
+    for name in names:
+        service = services[name]
+        command = service.get("x-local-command") or service.get("command")
+        if not command or isinstance(command, str):
+            raise ValueError(f"compose service '{name}' needs a list-form command "
+                             "(or x-local-command)")
+        argv = [rewriter(str(a)) for a in command]
+        if argv[0] == "hsgnav":
+            argv = [sys.executable, "-m", "hsgnav", *argv[1:]]
+        env = {k: rewriter(v) for k, v in _environment(service.get("environment")).items()}
+        env.update(extra_env or {})
+        specs.append(LaunchSpec(name, argv, env))
+    return specs, rewriter
+
+
+class LocalLauncher:
+    """Start compose services as local processes; a context manager that stops them."""
+
+    def __init__(self, names: list[str], *, data_dir: str | Path,
+                 compose_path: str | Path | None = None, log_dir: str | Path | None = None,
+                 extra_env: dict[str, str] | None = None) -> None:
+        self.compose_path = Path(compose_path or default_compose_path())
+        self.compose = load_compose(self.compose_path)
+        self.data_dir = Path(data_dir).resolve()
+        self.specs, self.rewriter = launch_specs(self.compose, names, data_dir=self.data_dir,
+                                                 extra_env=extra_env)
+        self.log_dir = Path(log_dir) if log_dir else self.data_dir / "logs"
+        self.processes: dict[str, subprocess.Popen] = {}
+
+    def endpoint(self, compose_port: str = "7447") -> str:
+        """The local endpoint that stands for the router's compose port."""
+        return self.rewriter.endpoint(compose_port)
+
+    def client_env(self) -> dict[str, str]:
+        """Environment that makes a process of ours join the launched network."""
+        return {"HSGNAV_ZENOH__MODE": "client",
+                "HSGNAV_ZENOH__CONNECT": f'["{self.endpoint()}"]'}
+
+    def start(self) -> None:
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        repo_root = str(self.compose_path.parent)
+        for spec in self.specs:
+            env = {**os.environ, **spec.env}
+            env["PYTHONPATH"] = os.pathsep.join(
+                p for p in (repo_root, env.get("PYTHONPATH", "")) if p)
+            log_file = open(self.log_dir / f"{spec.name}.log", "ab")  # noqa: SIM115
+            self.processes[spec.name] = subprocess.Popen(
+                spec.argv, env=env, stdout=log_file, stderr=subprocess.STDOUT,
+                cwd=repo_root, start_new_session=True)
+            log_file.close()
+            if spec.name == "router":
+                self._wait_port(self.rewriter.ports.get("7447"))
+
+    def _wait_port(self, port: int | None, timeout_s: float = 10.0) -> None:
+        if port is None:
+            return
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with socket.socket() as sock:
+                if sock.connect_ex(("127.0.0.1", port)) == 0:
+                    return
+            time.sleep(0.05)
+        raise TimeoutError(f"router did not listen on 127.0.0.1:{port} within {timeout_s} s")
+
+    def check_running(self) -> None:
+        dead = {n: p.returncode for n, p in self.processes.items() if p.poll() is not None}
+        if dead:
+            raise RuntimeError(f"services exited: {dead} (logs in {self.log_dir})")
+
+    def stop(self, grace_s: float = 5.0) -> dict[str, int]:
+        """SIGTERM every process (router last), wait, then SIGKILL; the exit codes."""
+        services = [n for n in self.processes if n != "router"]
+        routers = [n for n in self.processes if n == "router"]
+        codes: dict[str, int] = {}
+        for group in (services, routers):
+            for name in group:
+                if self.processes[name].poll() is None:
+                    self.processes[name].send_signal(signal.SIGTERM)
+            deadline = time.monotonic() + grace_s
+            for name in group:
+                proc = self.processes[name]
+                try:
+                    codes[name] = proc.wait(timeout=max(0.0, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    proc.kill()
+                    codes[name] = proc.wait()
+        self.processes.clear()
+        return codes
+
+    def __enter__(self) -> LocalLauncher:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()

@@ -1,0 +1,81 @@
+"""Tables of episode results: per-episode rows, summaries, JSON lines."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import msgspec
+
+from hsgnav.metrics import summarize
+from hsgnav.runner import EpisodeResult
+
+ROW_HEADER = ("episode", "scene", "target", "d0 m", "steps", "success", "SPL", "SoftSPL",
+              "DTG m", "wall s")
+
+
+def result_row(result: EpisodeResult) -> tuple[str, ...]:
+    ep = result.episode
+    m = result.metrics
+    if m is None:
+        return (ep.episode_id, ep.scene_id, ep.object_category, "-", "-",
+                f"error: {result.error}", "-", "-", "-", f"{result.wall_s:.1f}")
+    return (ep.episode_id, ep.scene_id, ep.object_category, f"{m.d0_m:.2f}", str(m.steps),
+            "yes" if m.success else "no", f"{m.spl:.3f}", f"{m.soft_spl:.3f}",
+            f"{m.dtg_m:.2f}", f"{result.wall_s:.1f}")
+
+
+def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
+    widths = [max(len(str(h)), *(len(str(r[i])) for r in rows)) if rows else len(str(h))
+              for i, h in enumerate(header)]
+
+    def line(cells: Sequence[str]) -> str:
+        padded = (str(c).ljust(w) for c, w in zip(cells, widths, strict=True))
+        return "| " + " | ".join(padded) + " |"
+
+    sep = "|" + "|".join("-" * (w + 2) for w in widths) + "|"
+    return "\n".join([line(header), sep, *(line(r) for r in rows)])
+
+
+def _fmt(stat: dict[str, Any], scale: float = 1.0, digits: int = 3) -> str:
+    if stat["mean"] is None:
+        return "-"
+    text = f"{stat['mean'] * scale:.{digits}f}"
+    if stat["ci95"] is not None:
+        lo, hi = stat["ci95"]
+        text += f" [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
+    return text
+
+
+SUMMARY_HEADER = ("agent", "subset", "n", "SR %", "SR@0.2m %", "SPL", "SoftSPL", "DTG m")
+
+
+def summary_rows(agent: str, summary: dict[str, Any]) -> list[tuple[str, ...]]:
+    rows = []
+    for subset, key in (("all", "overall"), ("d0 > 10 m", "long_d0_gt_10m")):
+        b = summary[key]
+        rows.append((agent, subset, str(b["count"]), _fmt(b["SR"], 100, 1),
+                     _fmt(b["SR_0_2m"], 100, 1), _fmt(b["SPL"]), _fmt(b["SoftSPL"]),
+                     _fmt(b["DTG_m"], 1, 2)))
+    return rows
+
+
+def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResult]
+                  ) -> dict[str, Any]:
+    """``episodes.jsonl`` (one line per episode), ``summary.json`` and ``summary.md``."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "episodes.jsonl").open("w", encoding="utf-8") as fh:
+        for r in results:
+            line = {"agent": agent, "episode": r.episode.to_dict(), "wall_s": r.wall_s,
+                    "error": r.error,
+                    "metrics": msgspec.to_builtins(r.metrics) if r.metrics else None}
+            fh.write(json.dumps(line, sort_keys=True) + "\n")
+    summary = summarize([r.metrics for r in results if r.metrics is not None])
+    summary["errors"] = sum(r.metrics is None for r in results)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
+    (out / "summary.md").write_text(
+        markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)) + "\n", encoding="utf-8")
+    return summary

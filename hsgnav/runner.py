@@ -1,0 +1,109 @@
+"""The episode runner: resets episodes on the sim and collects their metrics over Zenoh.
+
+It drives nothing itself: after ``sim/@rpc/reset`` the agent (the planner process) steps
+the episode; the runner waits for the sim's ``episode_status`` saying it ended and then
+reads ``sim/@rpc/metrics``. An episode the sim refuses is reported with its error and the
+run goes on.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from hsgnav.contracts.messages import (
+    EpisodeMetrics,
+    EpisodeSpec,
+    EpisodeStatus,
+    MetricsRequest,
+    ResetRequest,
+)
+from hsgnav.contracts.registry import channel
+from hsgnav.episodes.model import Episode
+from hsgnav.runtime.node import Node, RpcError
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    episode: Episode
+    metrics: EpisodeMetrics | None
+    error: str | None
+    wall_s: float
+
+
+def episode_spec(episode: Episode) -> EpisodeSpec:
+    return EpisodeSpec(episode_id=episode.episode_id, scene_id=episode.scene_id,
+                       task=episode.task, start_position=episode.start_position,
+                       start_yaw_rad=episode.start_yaw_rad,
+                       object_category=episode.object_category,
+                       goal_object_ids=list(episode.goal_object_ids),
+                       instance_text=episode.instance_text)
+
+
+async def wait_for_services(node: Node, names: Sequence[str], timeout_s: float) -> None:
+    """Wait until every service in ``names`` has declared its liveliness token."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        alive = set(await node.alive_services(timeout_s=1.0))
+        missing = [n for n in names if n not in alive]
+        if not missing:
+            return
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"services not alive after {timeout_s:.0f} s: "
+                               f"{', '.join(missing)} (alive: {', '.join(sorted(alive))})")
+        await asyncio.sleep(0.2)
+
+
+class Runner:
+    def __init__(self, node: Node, *, max_steps: int = 500, episode_timeout_s: float = 600.0,
+                 rpc_timeout_s: float = 60.0) -> None:
+        self.node = node
+        self.max_steps = max_steps
+        self.episode_timeout_s = episode_timeout_s
+        self.rpc_timeout_s = rpc_timeout_s
+        self._status = node.subscribe(channel("sim.episode_status"))
+
+    async def _wait_done(self, uid: str) -> EpisodeStatus:
+        """The episode's end, or TimeoutError after ``episode_timeout_s``."""
+        deadline = time.monotonic() + self.episode_timeout_s
+        while True:
+            try:
+                status = await self._status.get(timeout_s=max(0.0, deadline - time.monotonic()))
+            except TimeoutError:
+                raise TimeoutError(f"episode {uid} did not end within "
+                                   f"{self.episode_timeout_s:.0f} s") from None
+            if status.episode_uid == uid and status.done:
+                return status
+
+    async def run_one(self, episode: Episode) -> EpisodeResult:
+        start = time.monotonic()
+        try:
+            reply = await self.node.request(
+                channel("sim.reset"),
+                ResetRequest(episode=episode_spec(episode), max_steps=self.max_steps),
+                self.rpc_timeout_s)
+            uid = reply.info.episode_uid
+            await self._wait_done(uid)
+            metrics = await self.node.request(channel("sim.metrics"),
+                                              MetricsRequest(episode_uid=uid),
+                                              self.rpc_timeout_s)
+            return EpisodeResult(episode, metrics, None, time.monotonic() - start)
+        except (RpcError, TimeoutError) as exc:
+            log.error("episode %s: %s", episode.episode_id, exc)
+            return EpisodeResult(episode, None, str(exc), time.monotonic() - start)
+
+    async def run(self, episodes: Sequence[Episode],
+                  on_result: Callable[[EpisodeResult], None] | None = None
+                  ) -> list[EpisodeResult]:
+        results = []
+        for episode in episodes:
+            result = await self.run_one(episode)
+            results.append(result)
+            if on_result is not None:
+                on_result(result)
+        return results

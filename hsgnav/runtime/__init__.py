@@ -1,0 +1,1 @@
+"""The Zenoh↔asyncio runtime: config, the bridge node and the service lifecycle."""

@@ -1,0 +1,243 @@
+"""The simulator's synchronous core: episodes, discrete motion, frames and metrics.
+
+No IO here: the service shell (``service.py``) owns Zenoh, threads and locks. The core
+keeps the current episode, applies each action exactly once (idempotent by step number),
+and computes the habitat metrics from ground truth when the episode ends.
+"""
+
+from __future__ import annotations
+
+import collections
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hsgnav.contracts.messages import (
+    Action,
+    CameraInfo,
+    EpisodeInfo,
+    EpisodeMetrics,
+    EpisodeSpec,
+    ErrorCode,
+    Pose,
+    StepReply,
+)
+from hsgnav.metrics import soft_spl, spl
+from hsgnav.nav.geodesic import distance_field, geodesic_distance_xy
+from hsgnav.nav.grid import NavGrid, build_nav_grid
+from hsgnav.nav.motion import Pose2D, apply_action
+from hsgnav.nav.viewpoints import goal_view_points
+from hsgnav.scene.model import Scene
+from services.sim.camera import CameraProfile
+from services.sim.world import Frame, SimWorld
+
+
+class SimFault(Exception):
+    """A request the sim refuses; carries the typed error code and the field to blame."""
+
+    def __init__(self, code: ErrorCode, message: str, field: str | None = None) -> None:
+        super().__init__(message)
+        self.code = code
+        self.message = message
+        self.field = field
+
+
+@dataclass(frozen=True)
+class SimSettings:
+    """Agent and task profile (habitat-lab ObjectNav defaults)."""
+
+    agent_radius_m: float = 0.18
+    agent_height_m: float = 0.88
+    forward_step_m: float = 0.25
+    turn_angle_deg: float = 30.0
+    success_distance_m: float = 0.1
+    view_point_distance_m: float = 1.0
+    grid_cell_m: float = 0.05
+    scene_cache_size: int = 2
+
+
+@dataclass
+class SceneAssets:
+    """What the sim builds once per scene: the pybullet world and the navigability grid."""
+
+    scene: Scene
+    world: SimWorld
+    grid: NavGrid
+
+    def close(self) -> None:
+        self.world.close()
+
+
+@dataclass
+class EpisodeState:
+    uid: str
+    spec: EpisodeSpec
+    assets: SceneAssets
+    max_steps: int
+    pose: Pose2D
+    goal_field: np.ndarray
+    d0_m: float
+    step: int = 0
+    done: bool = False
+    stop_called: bool = False
+    path_length_m: float = 0.0
+    collisions: int = 0
+    last_collided: bool = False
+    reason: str = ""
+    # step number -> the reply given for it, so a repeated request gets the same answer
+    replies: dict[int, tuple[Action, StepReply]] = field(default_factory=dict)
+
+
+def pose_msg(pose: Pose2D) -> Pose:
+    return Pose(x_m=pose.x, y_m=pose.y, yaw_rad=pose.yaw_rad)
+
+
+class SimCore:
+    """Episodes over scenes loaded on demand by ``load_scene(scene_id)``."""
+
+    def __init__(self, load_scene: Callable[[str], Scene], camera: CameraProfile,
+                 settings: SimSettings | None = None,
+                 make_world: Callable[[Scene, CameraProfile], SimWorld] | None = None) -> None:
+        self._load_scene = load_scene
+        self.camera = camera
+        self.settings = settings or SimSettings()
+        self._make_world = make_world or (lambda scene, cam: SimWorld(scene, cam))
+        self._assets: collections.OrderedDict[str, SceneAssets] = collections.OrderedDict()
+        self._resets = 0
+        self.episode: EpisodeState | None = None
+
+    # --- scenes ------------------------------------------------------------------------
+    def assets(self, scene_id: str) -> SceneAssets:
+        cached = self._assets.get(scene_id)
+        if cached is not None:
+            self._assets.move_to_end(scene_id)
+            return cached
+        scene = self._load_scene(scene_id)
+        s = self.settings
+        grid = build_nav_grid(scene, cell_m=s.grid_cell_m, agent_radius_m=s.agent_radius_m,
+                              agent_height_m=s.agent_height_m)
+        assets = SceneAssets(scene, self._make_world(scene, self.camera), grid)
+        self._assets[scene_id] = assets
+        while len(self._assets) > s.scene_cache_size:
+            _, old = self._assets.popitem(last=False)
+            if self.episode is None or self.episode.assets is not old:
+                old.close()
+        return assets
+
+    def close(self) -> None:
+        for assets in self._assets.values():
+            assets.close()
+        self._assets.clear()
+        self.episode = None
+
+    # --- episodes ----------------------------------------------------------------------
+    def reset(self, spec: EpisodeSpec, max_steps: int) -> tuple[EpisodeInfo, Pose]:
+        assets = self.assets(spec.scene_id)
+        scene_ids = {o.id for o in assets.scene.objects}
+        for i, goal in enumerate(spec.goal_object_ids):
+            if goal not in scene_ids:
+                raise SimFault(ErrorCode.NOT_FOUND, f"scene '{spec.scene_id}' has no object "
+                               f"'{goal}'", f"episode.goal_object_ids[{i}]")
+        x, y = spec.start_position
+        if not assets.grid.is_navigable_xy(x, y):
+            raise SimFault(ErrorCode.BAD_REQUEST, f"start ({x:.2f}, {y:.2f}) is not navigable "
+                           f"for an agent of radius {self.settings.agent_radius_m} m",
+                           "episode.start_position")
+        targets = goal_view_points(assets.grid, assets.scene, spec.goal_object_ids,
+                                   max_distance_m=self.settings.view_point_distance_m)
+        goal_field = distance_field(assets.grid, targets)
+        d0 = geodesic_distance_xy(assets.grid, goal_field, x, y)
+        if not math.isfinite(d0):
+            raise SimFault(ErrorCode.BAD_REQUEST, "no view point of the goal objects is "
+                           "reachable from the start", "episode.goal_object_ids")
+        self._resets += 1
+        uid = f"{spec.episode_id}.{self._resets}"
+        self.episode = EpisodeState(uid=uid, spec=spec, assets=assets, max_steps=max_steps,
+                                    pose=Pose2D(x, y, spec.start_yaw_rad),
+                                    goal_field=goal_field, d0_m=d0)
+        return self.episode_info(), pose_msg(self.episode.pose)
+
+    def episode_info(self) -> EpisodeInfo:
+        ep = self._current()
+        s = self.settings
+        return EpisodeInfo(
+            episode_uid=ep.uid, episode_id=ep.spec.episode_id, scene_id=ep.spec.scene_id,
+            task=ep.spec.task, object_category=ep.spec.object_category,
+            instance_text=ep.spec.instance_text, max_steps=ep.max_steps,
+            camera=camera_info(self.camera), agent_radius_m=s.agent_radius_m,
+            agent_height_m=s.agent_height_m, forward_step_m=s.forward_step_m,
+            turn_angle_deg=s.turn_angle_deg)
+
+    def _current(self, uid: str | None = None) -> EpisodeState:
+        ep = self.episode
+        if ep is None:
+            raise SimFault(ErrorCode.UNAVAILABLE, "no episode: call reset first")
+        if uid is not None and uid != ep.uid:
+            raise SimFault(ErrorCode.NOT_FOUND, f"episode '{uid}' is not the current one "
+                           f"('{ep.uid}')", "episode_uid")
+        return ep
+
+    def step(self, uid: str, step: int, action: Action) -> StepReply:
+        """Apply ``action`` at ``step``; a repeat of an applied step replays its reply."""
+        ep = self._current(uid)
+        if step in ep.replies:
+            done_action, reply = ep.replies[step]
+            if done_action is not action:
+                raise SimFault(ErrorCode.CONFLICT, f"step {step} was already applied with "
+                               f"'{done_action.value}', not '{action.value}'", "action")
+            return StepReply(episode_uid=reply.episode_uid, step=reply.step, pose=reply.pose,
+                             collided=reply.collided, done=reply.done, replayed=True)
+        if ep.done:
+            raise SimFault(ErrorCode.CONFLICT, f"episode '{uid}' is over ({ep.reason})", "step")
+        if step != ep.step:
+            raise SimFault(ErrorCode.CONFLICT, f"expected step {ep.step}, got {step}", "step")
+        s = self.settings
+        new_pose, collided = apply_action(ep.assets.grid, ep.pose, action.value,
+                                          forward_m=s.forward_step_m,
+                                          turn_rad=math.radians(s.turn_angle_deg))
+        ep.path_length_m += math.hypot(new_pose.x - ep.pose.x, new_pose.y - ep.pose.y)
+        ep.collisions += int(collided)
+        ep.last_collided = collided
+        ep.pose = new_pose
+        ep.step += 1
+        if action is Action.STOP:
+            ep.done, ep.stop_called, ep.reason = True, True, "stop"
+        elif ep.step >= ep.max_steps:
+            ep.done, ep.reason = True, "max_steps"
+        reply = StepReply(episode_uid=uid, step=ep.step, pose=pose_msg(ep.pose),
+                          collided=collided, done=ep.done)
+        ep.replies[step] = (action, reply)
+        return reply
+
+    def render(self) -> Frame:
+        ep = self._current()
+        return ep.assets.world.render(ep.pose.x, ep.pose.y, ep.pose.yaw_rad)
+
+    def metrics(self, uid: str) -> EpisodeMetrics:
+        ep = self._current(uid)
+        if not ep.done:
+            raise SimFault(ErrorCode.UNAVAILABLE, f"episode '{uid}' is still running "
+                           f"(step {ep.step})", "episode_uid")
+        dtg = geodesic_distance_xy(ep.assets.grid, ep.goal_field, ep.pose.x, ep.pose.y)
+        s = self.settings
+        success = ep.stop_called and dtg < s.success_distance_m
+        success_02 = ep.stop_called and dtg < 0.2
+        return EpisodeMetrics(
+            episode_uid=uid, episode_id=ep.spec.episode_id, scene_id=ep.spec.scene_id,
+            object_category=ep.spec.object_category, success=success,
+            success_0_2m=success_02,
+            spl=spl(success, ep.d0_m, ep.path_length_m),
+            spl_0_2m=spl(success_02, ep.d0_m, ep.path_length_m),
+            soft_spl=soft_spl(ep.d0_m, dtg, ep.path_length_m),
+            dtg_m=dtg, d0_m=ep.d0_m, path_length_m=ep.path_length_m, steps=ep.step,
+            collisions=ep.collisions, stop_called=ep.stop_called)
+
+
+def camera_info(camera: CameraProfile) -> CameraInfo:
+    fx, fy, cx, cy = camera.intrinsics()
+    return CameraInfo(width_px=camera.width_px, height_px=camera.height_px,
+                      hfov_deg=camera.hfov_deg, fx_px=fx, fy_px=fy, cx_px=cx, cy_px=cy,
+                      camera_height_m=camera.height_m, min_depth_m=camera.min_depth_m,
+                      max_depth_m=camera.max_depth_m)

@@ -1,0 +1,176 @@
+"""The sim service: the asyncio shell over :class:`services.sim.core.SimCore`.
+
+Serves ``sim/@rpc/{reset,step,metrics,ground_truth}`` and publishes one
+``sim/observation`` per step plus ``sim/episode_status`` at the start and end of each
+episode. Rendering runs in a worker thread; a lock keeps requests in order.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+
+from hsgnav.contracts.arrays import NDArray
+from hsgnav.contracts.messages import (
+    EpisodeMetrics,
+    EpisodeStatus,
+    ErrorCode,
+    GroundTruthReply,
+    GroundTruthRequest,
+    MetricsRequest,
+    Observation,
+    ResetReply,
+    ResetRequest,
+    StepReply,
+    StepRequest,
+)
+from hsgnav.contracts.registry import channel
+from hsgnav.errors import FormatError
+from hsgnav.runtime.config import ServiceConfig
+from hsgnav.runtime.node import Node, ServiceFault
+from hsgnav.runtime.service import Service
+from hsgnav.scene.model import Scene, load_scene
+from services.sim.camera import CameraProfile
+from services.sim.core import SimCore, SimFault, SimSettings, pose_msg
+from services.sim.world import Frame
+
+log = logging.getLogger(__name__)
+
+
+class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
+    scenes_dir: str = "data/scenes"      # holds {scene_id}.scene.json (or {scene_id}.json)
+    width_px: int = 640
+    height_px: int = 480
+    hfov_deg: float = 79.0
+    camera_height_m: float = 0.88
+    min_depth_m: float = 0.5
+    max_depth_m: float = 5.0
+    scene_cache_size: int = 2
+    ground_truth_rpc: bool = True        # labelled oracle access; off for agent-only runs
+
+
+def scene_path(scenes_dir: str | Path, scene_id: str) -> Path:
+    base = Path(scenes_dir)
+    for name in (f"{scene_id}.scene.json", f"{scene_id}.json"):
+        if (base / name).is_file():
+            return base / name
+    raise SimFault(ErrorCode.NOT_FOUND, f"no scene file for '{scene_id}' in {base} "
+                   f"(looked for {scene_id}.scene.json and {scene_id}.json)",
+                   "episode.scene_id")
+
+
+def frame_to_observation(uid: str, step: int, frame: Frame, pose, collided: bool,
+                         done: bool) -> Observation:
+    if frame.instance_id.max(initial=0) > np.iinfo(np.uint16).max:
+        raise ValueError("more objects than uint16 instance ids can carry")
+    return Observation(episode_uid=uid, step=step, stamp_ns=time.time_ns(), pose=pose,
+                       rgb=NDArray.from_numpy(frame.rgb),
+                       depth_m=NDArray.from_numpy(frame.depth_m.astype(np.float32, copy=False)),
+                       instance_id=NDArray.from_numpy(frame.instance_id.astype(np.uint16)),
+                       collided=collided, done=done)
+
+
+class SimService(Service[SimConfig]):
+    """pybullet simulator: episodes, RGB-D + instance frames, habitat metrics."""
+
+    name = "sim"
+
+    def __init__(self, config: SimConfig) -> None:
+        super().__init__(config)
+        camera = CameraProfile(width_px=config.width_px, height_px=config.height_px,
+                               hfov_deg=config.hfov_deg, height_m=config.camera_height_m,
+                               min_depth_m=config.min_depth_m, max_depth_m=config.max_depth_m)
+        self.core = SimCore(self._load_scene, camera,
+                            SimSettings(scene_cache_size=config.scene_cache_size))
+        self._lock = asyncio.Lock()
+
+    def _load_scene(self, scene_id: str) -> Scene:
+        path = scene_path(self.config.scenes_dir, scene_id)
+        try:
+            scene = load_scene(path)
+        except FormatError as exc:
+            raise SimFault(ErrorCode.BAD_REQUEST, f"invalid scene file: {exc}",
+                           f"scene.{exc.field}") from None
+        if scene.id != scene_id:
+            raise SimFault(ErrorCode.BAD_REQUEST, f"{path} holds scene '{scene.id}', not "
+                           f"'{scene_id}'", "episode.scene_id")
+        return scene
+
+    async def start(self, node: Node) -> None:
+        await super().start(node)
+        self._obs_pub = node.publisher(channel("sim.observation"))
+        self._status_pub = node.publisher(channel("sim.episode_status"))
+        node.serve(channel("sim.reset"), self._guard(self.reset))
+        node.serve(channel("sim.step"), self._guard(self.step))
+        node.serve(channel("sim.metrics"), self._guard(self.metrics))
+        node.serve(channel("sim.ground_truth"), self._guard(self.ground_truth))
+
+    async def stop(self) -> None:
+        await asyncio.to_thread(self.core.close)
+
+    def _guard(self, handler):
+        """Run ``handler`` under the lock and turn a SimFault into a typed error reply."""
+        async def guarded(request):
+            async with self._lock:
+                try:
+                    return await handler(request)
+                except SimFault as fault:
+                    raise ServiceFault(fault.code, fault.message, fault.field) from None
+        return guarded
+
+    async def _publish_frame(self, step: int, collided: bool, done: bool) -> None:
+        ep = self.core.episode
+        assert ep is not None
+        frame = await asyncio.to_thread(self.core.render)
+        obs = frame_to_observation(ep.uid, step, frame, pose_msg(ep.pose), collided, done)
+        await self._obs_pub.put(obs)
+
+    async def reset(self, request: ResetRequest) -> ResetReply:
+        info, pose = await asyncio.to_thread(self.core.reset, request.episode,
+                                             request.max_steps)
+        await self._status_pub.put(EpisodeStatus(episode_uid=info.episode_uid,
+                                                 episode_id=info.episode_id, step=0,
+                                                 done=False, reason="started"))
+        await self._publish_frame(0, False, False)
+        return ResetReply(info=info, pose=pose)
+
+    async def step(self, request: StepRequest) -> StepReply:
+        reply = self.core.step(request.episode_uid, request.step, request.action)
+        if reply.replayed:
+            self.node.count("sim.step.replayed")
+            return reply
+        await self._publish_frame(reply.step, reply.collided, reply.done)
+        if reply.done:
+            ep = self.core.episode
+            await self._status_pub.put(EpisodeStatus(episode_uid=reply.episode_uid,
+                                                     episode_id=ep.spec.episode_id,
+                                                     step=reply.step, done=True,
+                                                     reason=ep.reason))
+        return reply
+
+    async def metrics(self, request: MetricsRequest) -> EpisodeMetrics:
+        return self.core.metrics(request.episode_uid)
+
+    async def ground_truth(self, request: GroundTruthRequest) -> GroundTruthReply:
+        if not self.config.ground_truth_rpc:
+            raise SimFault(ErrorCode.UNAVAILABLE, "ground truth is disabled in this sim "
+                           "(ground_truth_rpc: false)")
+        ep = self.core._current(request.episode_uid)
+        grid = ep.assets.grid
+        return GroundTruthReply(
+            episode_uid=ep.uid, goal_object_ids=list(ep.spec.goal_object_ids),
+            origin_xy_m=grid.origin_xy, cell_m=grid.cell_m,
+            distance_to_goal_m=NDArray.from_numpy(ep.goal_field.astype(np.float32)),
+            navigable=NDArray.from_numpy(grid.navigable.astype(bool)))
+
+
+def main(argv=None) -> int:
+    from hsgnav.runtime.service import service_main
+    return service_main(SimService, SimConfig, argv)
+
+
+__all__ = ["SimConfig", "SimService", "main"]
