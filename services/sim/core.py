@@ -24,7 +24,7 @@ from hsgnav.contracts.messages import (
     Pose,
     StepReply,
 )
-from hsgnav.metrics import soft_spl, spl
+from hsgnav.metrics import episode_metrics
 from hsgnav.nav.geodesic import distance_field, geodesic_distance_xy
 from hsgnav.nav.grid import NavGrid, build_nav_grid
 from hsgnav.nav.motion import Pose2D, apply_action
@@ -221,18 +221,11 @@ class SimCore:
             raise SimFault(ErrorCode.UNAVAILABLE, f"episode '{uid}' is still running "
                            f"(step {ep.step})", "episode_uid")
         dtg = geodesic_distance_xy(ep.assets.grid, ep.goal_field, ep.pose.x, ep.pose.y)
-        s = self.settings
-        success = ep.stop_called and dtg < s.success_distance_m
-        success_02 = ep.stop_called and dtg < 0.2
-        return EpisodeMetrics(
+        return episode_metrics(
             episode_uid=uid, episode_id=ep.spec.episode_id, scene_id=ep.spec.scene_id,
-            object_category=ep.spec.object_category, success=success,
-            success_0_2m=success_02,
-            spl=spl(success, ep.d0_m, ep.path_length_m),
-            spl_0_2m=spl(success_02, ep.d0_m, ep.path_length_m),
-            soft_spl=soft_spl(ep.d0_m, dtg, ep.path_length_m),
-            dtg_m=dtg, d0_m=ep.d0_m, path_length_m=ep.path_length_m, steps=ep.step,
-            collisions=ep.collisions, stop_called=ep.stop_called)
+            object_category=ep.spec.object_category, stop_called=ep.stop_called,
+            d0_m=ep.d0_m, dtg_m=dtg, path_length_m=ep.path_length_m, steps=ep.step,
+            collisions=ep.collisions, success_distance_m=self.settings.success_distance_m)
 
 
 def camera_info(camera: CameraProfile) -> CameraInfo:

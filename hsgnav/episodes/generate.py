@@ -1,0 +1,141 @@
+"""ObjectNav episode generation on a scene (habitat-lab ObjectNav conventions).
+
+For each default target category present in the house, the goals are *all* its
+instances whose view points (``hsgnav.nav.viewpoints``) reach the largest 4-connected
+navigable component; d0 is the FMM geodesic distance from the start to the union of
+those view points. A start is a navigable cell centre of that component with
+1.0 m <= d0 < inf, and a uniformly random yaw in (−π, π].
+
+Long episodes (d0 > 10 m) are scarce in small houses, so the first
+ceil(count · long_fraction_min) draws come from the long starts when the house has any
+(category uniform among the categories that have long starts), the rest from all valid
+starts; the episodes are then shuffled. Everything draws from one
+``numpy.random.default_rng(seed)``, so the same scene and seed give the same episodes.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from hsgnav.episodes.model import Episode
+from hsgnav.metrics import LONG_EPISODE_D0_M
+from hsgnav.nav.geodesic import distance_field
+from hsgnav.nav.grid import NavGrid, build_nav_grid
+from hsgnav.nav.viewpoints import object_view_points
+from hsgnav.scene.model import Scene
+
+DEFAULT_CATEGORIES = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa")
+MIN_D0_M = 1.0
+_MAX_DRAWS_PER_EPISODE = 20  # retries to avoid repeating a (category, start cell)
+
+
+@dataclass(frozen=True)
+class CategoryGoal:
+    """A category's reachable goals, their view points and the distance field to them."""
+
+    category: str
+    object_ids: tuple[str, ...]
+    view_points: np.ndarray
+    field_m: np.ndarray
+
+
+def largest_component(navigable: np.ndarray) -> np.ndarray:
+    """The largest 4-connected component of the navigable cells (FMM's stencil)."""
+    labels, count = ndimage.label(navigable)
+    if count == 0:
+        return np.zeros_like(navigable)
+    sizes = np.bincount(labels.ravel())[1:]
+    return labels == (int(np.argmax(sizes)) + 1)
+
+
+def category_goals(grid: NavGrid, scene: Scene, categories, component: np.ndarray):
+    """CategoryGoal for every category with at least one reachable instance."""
+    goals = []
+    for category in categories:
+        ids, union = [], np.zeros(grid.shape, dtype=bool)
+        for obj in scene.objects:
+            if obj.category != category:
+                continue
+            vp = object_view_points(grid, scene, obj) & component
+            if vp.any():
+                ids.append(obj.id)
+                union |= vp
+        if ids:
+            goals.append(CategoryGoal(category, tuple(ids), union,
+                                      distance_field(grid, union)))
+    return goals
+
+
+def _start_pools(goals, component: np.ndarray):
+    """Per goal: flat indices of valid starts, and of long ones (d0 > 10 m)."""
+    pools = []
+    for goal in goals:
+        d0 = goal.field_m
+        valid = component & np.isfinite(d0) & (d0 >= MIN_D0_M)
+        pools.append((np.flatnonzero(valid),
+                      np.flatnonzero(valid & (d0 > LONG_EPISODE_D0_M))))
+    return pools
+
+
+def _draw(rng: np.random.Generator, pools, want_long: bool, used: set) -> tuple[int, int]:
+    """(goal index, flat cell index), avoiding repeats while retries last."""
+    kind = 1 if want_long else 0
+    options = [i for i, pool in enumerate(pools) if pool[kind].size]
+    pick = (0, 0)
+    for _ in range(_MAX_DRAWS_PER_EPISODE):
+        g = options[int(rng.integers(len(options)))]
+        cells = pools[g][kind]
+        pick = (g, int(cells[int(rng.integers(cells.size))]))
+        if pick not in used:
+            break
+    used.add(pick)
+    return pick
+
+
+def _nearest_euclidean_m(grid: NavGrid, view_points: np.ndarray, x: float, y: float) -> float:
+    xs, ys = grid.cell_centres()
+    rows, cols = np.nonzero(view_points)
+    return float(np.min(np.hypot(xs[0, cols] - x, ys[rows, 0] - y)))
+
+
+def _episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int, yaw_rad: float,
+             index: int) -> Episode:
+    row, col = np.unravel_index(flat, grid.shape)
+    x, y = (round(v, 4) for v in grid.cell_to_world(int(row), int(col)))
+    euclidean_m = _nearest_euclidean_m(grid, goal.view_points, x, y)
+    info = {"geodesic_distance_m": round(float(goal.field_m[row, col]), 4),
+            "euclidean_distance_m": round(euclidean_m, 4),
+            "num_view_points": int(goal.view_points.sum())}
+    return Episode(episode_id=f"{scene.id}_ep{index:03d}", scene_id=scene.id,
+                   task="objectnav", start_position=(x, y), start_yaw_rad=yaw_rad,
+                   object_category=goal.category, goal_object_ids=goal.object_ids,
+                   info=info)
+
+
+def generate_episodes(scene: Scene, *, count: int, seed: int,
+                      categories=DEFAULT_CATEGORIES, long_fraction_min: float = 1 / 3,
+                      grid: NavGrid | None = None) -> list[Episode]:
+    """``count`` ObjectNav episodes (fewer only when the house has no valid start: then
+    none). ``info`` holds geodesic_distance_m (d0), euclidean_distance_m (start to the
+    nearest goal view point) and num_view_points."""
+    grid = grid if grid is not None else build_nav_grid(scene)
+    component = largest_component(grid.navigable)
+    goals = category_goals(grid, scene, categories, component)
+    pools = _start_pools(goals, component)
+    if not any(pool[0].size for pool in pools):
+        return []
+    has_long = any(pool[1].size for pool in pools)
+    n_long = math.ceil(count * long_fraction_min) if has_long else 0
+    rng = np.random.default_rng(seed)
+    used: set = set()
+    drawn = []
+    for i in range(count):
+        g, flat = _draw(rng, pools, i < n_long, used)
+        drawn.append((g, flat, math.pi - float(rng.uniform(0.0, 2 * math.pi))))
+    order = rng.permutation(count)
+    return [_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2], i)
+            for i, j in enumerate(order)]

@@ -1,0 +1,108 @@
+"""ObjectNav episode metrics with habitat-lab's definitions (``tasks/nav/nav.py``).
+
+* Success: the agent called ``stop`` and its geodesic distance to the nearest view point
+  of a goal, d_T, is below the threshold (0.1 m in habitat ObjectNav; 0.2 m reported too,
+  as ApexNav and SG-Nav do).
+* SPL (Anderson et al. 2018): S · d0 / max(d0, p), with d0 the geodesic distance from the
+  start to the nearest view point and p the length of the path the agent walked.
+* SoftSPL: max(0, 1 − d_T / d0) · d0 / max(d0, p), success replaced by progress.
+* DTG: d_T, the final geodesic distance to the goal.
+Degenerate episodes (d0 = 0, which a valid episode never has) are defined by continuity
+of the ratio: d0 / max(d0, p) = 1 when both are 0, and progress is 1 exactly when d_T = 0.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hsgnav.contracts.messages import EpisodeMetrics
+
+SUCCESS_THRESHOLD_M = 0.1
+LONG_EPISODE_D0_M = 10.0
+_Z95 = 1.959963984540054
+
+
+def success(stop_called: bool, d_final: float, threshold_m: float = SUCCESS_THRESHOLD_M) -> bool:
+    """S = stop called and d_T < threshold."""
+    return bool(stop_called) and d_final < threshold_m
+
+
+def _path_ratio(d0: float, path_length: float) -> float:
+    """d0 / max(d0, p), 1 when both are 0."""
+    denom = max(d0, path_length)
+    return 1.0 if denom <= 0 else d0 / denom
+
+
+def spl(success: bool, d0: float, path_length: float) -> float:
+    """SPL = S · d0 / max(d0, p)."""
+    return float(success) * _path_ratio(d0, path_length)
+
+
+def soft_spl(d0: float, d_final: float, path_length: float) -> float:
+    """SoftSPL = max(0, 1 − d_T / d0) · d0 / max(d0, p)."""
+    if d0 <= 0:
+        progress = 1.0 if d_final <= 0 else 0.0
+    else:
+        progress = max(0.0, 1.0 - d_final / d0)
+    return progress * _path_ratio(d0, path_length)
+
+
+def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
+                    object_category: str, stop_called: bool, d0_m: float, dtg_m: float,
+                    path_length_m: float, steps: int, collisions: int,
+                    success_distance_m: float = SUCCESS_THRESHOLD_M) -> EpisodeMetrics:
+    """The wire message of one finished episode, from the raw quantities it produced."""
+    s1 = success(stop_called, dtg_m, success_distance_m)
+    s2 = success(stop_called, dtg_m, 0.2)
+    return EpisodeMetrics(
+        episode_uid=episode_uid, episode_id=episode_id, scene_id=scene_id,
+        object_category=object_category, success=s1, success_0_2m=s2,
+        spl=spl(s1, d0_m, path_length_m), spl_0_2m=spl(s2, d0_m, path_length_m),
+        soft_spl=soft_spl(d0_m, dtg_m, path_length_m), dtg_m=dtg_m, d0_m=d0_m,
+        path_length_m=path_length_m, steps=steps, collisions=collisions,
+        stop_called=bool(stop_called))
+
+
+def mean_ci95(values) -> dict[str, Any]:
+    """Mean and a normal-approximation 95 % interval, mean ± 1.96·s/√n (s with n − 1);
+    ``ci95`` is None below two values, ``mean`` None for none."""
+    x = np.asarray(list(values), dtype=float)
+    if x.size == 0:
+        return {"mean": None, "ci95": None}
+    mean = float(x.mean())
+    if x.size < 2 or not np.all(np.isfinite(x)):
+        return {"mean": mean, "ci95": None}
+    half = _Z95 * float(x.std(ddof=1)) / math.sqrt(x.size)
+    return {"mean": mean, "ci95": [mean - half, mean + half]}
+
+
+def _block(items: list[EpisodeMetrics]) -> dict[str, Any]:
+    return {
+        "count": len(items),
+        "SR": mean_ci95(float(m.success) for m in items),
+        "SR_0_2m": mean_ci95(float(m.success_0_2m) for m in items),
+        "SPL": mean_ci95(m.spl for m in items),
+        "SPL_0_2m": mean_ci95(m.spl_0_2m for m in items),
+        "SoftSPL": mean_ci95(m.soft_spl for m in items),
+        "DTG_m": mean_ci95(m.dtg_m for m in items),
+        "steps": mean_ci95(m.steps for m in items),
+        "collisions": mean_ci95(m.collisions for m in items),
+    }
+
+
+def summarize(metrics: list[EpisodeMetrics]) -> dict[str, Any]:
+    """Means with 95 % intervals, over all episodes and over long ones (d0 > 10 m).
+
+    Any objects with EpisodeMetrics' attributes will do (the wire message of
+    ``hsgnav.contracts`` too). A non-finite DTG makes its mean inf and its ci95 None.
+
+    ``{"count": n, "overall": {...}, "long_d0_gt_10m": {...}}``, each block holding
+    ``count`` and ``{"mean", "ci95"}`` for SR, SR_0_2m, SPL, SPL_0_2m, SoftSPL, DTG_m,
+    steps and collisions.
+    """
+    long_items = [m for m in metrics if m.d0_m > LONG_EPISODE_D0_M]
+    return {"count": len(metrics), "overall": _block(list(metrics)),
+            "long_d0_gt_10m": _block(long_items)}

@@ -1,0 +1,134 @@
+"""Wire contracts: golden msgpack files, field-naming validation, arrays, the registry."""
+
+from __future__ import annotations
+
+import inspect
+
+import msgpack
+import numpy as np
+import pytest
+
+from hsgnav.contracts import CHANNELS, ContractError, decode, encode
+from hsgnav.contracts import messages as m
+from hsgnav.contracts.arrays import NDArray
+from hsgnav.contracts.registry import Kind, check_chunk
+from tests.golden.samples import HERE as GOLDEN_DIR
+from tests.golden.samples import SAMPLES
+
+
+def message_types() -> list[type]:
+    return [t for _, t in inspect.getmembers(m, inspect.isclass)
+            if issubclass(t, m.Message) and t is not m.Message]
+
+
+def test_every_wire_type_has_a_golden_file():
+    covered = {type(s) for s in SAMPLES.values()}
+    missing = [t.__name__ for t in message_types() if t not in covered]
+    assert missing == []
+
+
+@pytest.mark.parametrize("name", sorted(SAMPLES))
+def test_golden_file_decodes_to_the_sample_and_encodes_back_byte_for_byte(name):
+    golden = (GOLDEN_DIR / f"{name}.msgpack").read_bytes()
+    sample = SAMPLES[name]
+    assert decode(golden, type(sample)) == sample
+    assert encode(sample) == golden
+
+
+def test_wire_format_is_plain_msgpack_maps_with_arrays_as_bytes_dtype_shape():
+    raw = msgpack.unpackb((GOLDEN_DIR / "observation.msgpack").read_bytes())
+    assert raw["step"] == 4 and raw["pose"]["yaw_rad"] == 0.5
+    depth = raw["depth_m"]
+    assert depth["dtype"] == "float32" and depth["shape"] == [3, 4]
+    values = np.frombuffer(depth["data"], dtype="<f4").reshape(3, 4)
+    assert values[2, 3] == pytest.approx(5.0)
+
+
+def test_unknown_fields_are_ignored_for_additive_changes():
+    raw = msgpack.unpackb(encode(SAMPLES["pose"]))
+    raw["covariance"] = [1, 2, 3]
+    assert decode(msgpack.packb(raw), m.Pose) == SAMPLES["pose"]
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda r: r.pop("step"), "step"),
+    (lambda r: r.update(step="four"), "step"),
+    (lambda r: r.update(action="jump"), "action"),
+    (lambda r: r.update(episode_uid=None), "episode_uid"),
+])
+def test_invalid_step_request_names_the_field(mutate, field):
+    raw = msgpack.unpackb(encode(SAMPLES["step_request"]))
+    mutate(raw)
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.StepRequest)
+    assert info.value.field == field
+    assert field in str(info.value)
+
+
+def test_nested_missing_field_is_named_with_its_path():
+    raw = msgpack.unpackb(encode(SAMPLES["reset_request"]))
+    del raw["episode"]["scene_id"]
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.ResetRequest)
+    assert info.value.field == "episode.scene_id"
+
+
+def test_domain_validation_names_the_field():
+    raw = msgpack.unpackb(encode(SAMPLES["reset_request"]))
+    raw["episode"]["task"] = "pointnav"
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.ResetRequest)
+    assert info.value.field == "episode.task"
+
+
+def test_observation_with_inconsistent_array_is_rejected():
+    raw = msgpack.unpackb(encode(SAMPLES["observation"]))
+    raw["depth_m"]["shape"] = [3, 5]
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.Observation)
+    assert info.value.field == "depth_m"
+    raw = msgpack.unpackb(encode(SAMPLES["observation"]))
+    raw["rgb"]["dtype"] = "float32"
+    raw["rgb"]["data"] = raw["rgb"]["data"] * 4
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.Observation)
+    assert info.value.field == "rgb"
+
+
+@pytest.mark.parametrize("payload", [b"", b"\xc1", b"\x92\x01\x02", b"\xa3abc", b"\x80"])
+def test_garbage_is_a_contract_error_not_a_crash(payload):
+    with pytest.raises(ContractError):
+        decode(payload, m.StepRequest)
+
+
+def test_random_bytes_never_escape_as_another_exception():
+    rng = np.random.default_rng(0)
+    for _ in range(2000):
+        payload = rng.integers(0, 256, size=int(rng.integers(0, 64)), dtype=np.uint8).tobytes()
+        for message_type in (m.StepRequest, m.ResetRequest, m.Observation):
+            try:
+                decode(payload, message_type)
+            except ContractError:
+                pass
+
+
+def test_ndarray_round_trip_is_little_endian_and_zero_copy():
+    a = np.arange(12, dtype=">i4").reshape(3, 4)  # big-endian input
+    wire = NDArray.from_numpy(a)
+    assert wire.data[:4] == b"\x00\x00\x00\x00" and wire.data[4:8] == b"\x01\x00\x00\x00"
+    back = wire.to_numpy()
+    assert back.dtype == np.dtype("<i4") and np.array_equal(back, a)
+    with pytest.raises(ValueError, match="wire dtype"):
+        NDArray.from_numpy(np.zeros(2, dtype=np.complex64))
+
+
+def test_registry_keys_are_versioned_and_scoped_by_robot():
+    for ch in CHANNELS.values():
+        key = ch.key("r7")
+        assert key.startswith("hsgnav/@v1/r7/")
+        if ch.kind is Kind.RPC:
+            assert ch.reply_type is not None and "/@rpc/" in key
+    assert CHANNELS["sim.observation"].block  # frames never use Zenoh's DROP
+    for bad in ("", "a/b", "r*", "@x", "a b"):
+        with pytest.raises(ValueError):
+            check_chunk(bad, "robot")
