@@ -1,0 +1,753 @@
+"""Procedural houses in the ``hsgnav-scene/1`` format, deterministic from a seed.
+
+A house is a rectangle cut into axis-aligned rooms: from six rooms (and in half of the
+five-room houses) a hallway runs across it and each band beside it is split recursively
+(a BSP); smaller houses are split directly. Doorways sit on a spanning tree of the room
+adjacency graph (plus a few extra edges), so every room is reachable from every other,
+and the outer walls stay closed.
+
+Rooms are then furnished from :mod:`hsgnav.scene.catalogue`. Every placement is checked
+against the rules a robot of radius 0.18 m needs: inside the room, clear of other
+objects, never in the 0.9 m in front of a doorway, and after each object the room's free
+floor (inflated by a margin above the robot radius) must stay one connected piece that
+reaches every doorway and comes within ``VIEW_REACH_M`` of every object, so that each
+object can be seen from somewhere a robot can stand.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy import ndimage
+
+from hsgnav.scene import catalogue as cat
+from hsgnav.scene.model import Room, Scene, SceneObject, Vec2, Vec3, Wall
+
+GRID_M = 0.05  # every wall and room corner lies on this grid
+WALL_THICKNESS_M = 0.1
+WALL_HEIGHT_M = 2.5
+ROOM_COUNT = (4, 12)
+HOUSE_AREA_M2 = (55.0, 240.0)  # inside the 50-250 m2 promise, leaving room for snapping
+ROOM_AREA_M2 = (10.0, 18.0)  # per room, before the house area is clipped
+MIN_ROOM_SIDE_M = 2.2
+HALLWAY_WIDTH_M = (1.4, 1.8)
+MIN_BAND_DEPTH_M = 2.6
+DOOR_WIDTH_M = (0.9, 1.2)
+DOOR_JAMB_M = 0.25  # wall kept on either side of a doorway
+DOOR_KEEPOUT_DEPTH_M = 0.9  # no object this close in front of a doorway, on either side
+DOOR_KEEPOUT_SIDE_M = 0.15
+DOOR_PROBE_M = 0.35  # where "at the doorway" is tested for reachability
+CLEARANCE_M = 0.22  # robot radius 0.18 m plus a margin for rasterisation
+VIEW_REACH_M = 1.0  # the architecture's view-point radius
+FURNITURE_GAP_M = 0.02
+MAX_FILL = 0.4  # share of a room's floor that furniture may cover
+MAX_FILL_HALLWAY = 0.15
+MIN_FREE_SHARE = 0.25  # share of a room's floor that must stay navigable
+EXTRA_DOOR_P = 0.25
+
+_SIDE_YAW_RAD = {"N": 0.0, "W": math.pi / 2, "S": math.pi, "E": -math.pi / 2}
+
+
+def _snap(value_m: float) -> float:
+    return round(round(value_m / GRID_M) * GRID_M, 3)
+
+
+# --- layout ----------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Rect:
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+    @property
+    def width_m(self) -> float:
+        return self.x1 - self.x0
+
+    @property
+    def depth_m(self) -> float:
+        return self.y1 - self.y0
+
+    @property
+    def area_m2(self) -> float:
+        return self.width_m * self.depth_m
+
+    def inset(self, margin_m: float) -> Rect:
+        return Rect(self.x0 + margin_m, self.y0 + margin_m, self.x1 - margin_m,
+                    self.y1 - margin_m)
+
+    def polygon(self) -> tuple[Vec2, ...]:
+        """Counter-clockwise corners."""
+        return ((self.x0, self.y0), (self.x1, self.y0), (self.x1, self.y1), (self.x0, self.y1))
+
+
+@dataclass(frozen=True)
+class Doorway:
+    """A gap [lo_m, hi_m] in the wall between two rooms.
+
+    ``axis`` "x": the wall runs along x on the line y = coord_m; "y": along y on x = coord_m.
+    """
+
+    rooms: tuple[int, int]
+    axis: str
+    coord_m: float
+    lo_m: float
+    hi_m: float
+
+
+@dataclass(frozen=True)
+class Layout:
+    rects: tuple[Rect, ...]
+    types: tuple[str, ...]
+    doorways: tuple[Doorway, ...]
+
+
+def _split(rng: np.random.Generator, rect: Rect) -> tuple[Rect, Rect] | None:
+    """Cut a rectangle across its longer side (either side when nearly square)."""
+    w, d = rect.width_m, rect.depth_m
+    if max(w, d) < 2 * MIN_ROOM_SIDE_M:
+        return None
+    across_x = w > d if max(w, d) / min(w, d) > 1.25 else bool(rng.random() < 0.5)
+    if across_x and w < 2 * MIN_ROOM_SIDE_M:
+        across_x = False
+    if not across_x and d < 2 * MIN_ROOM_SIDE_M:
+        across_x = True
+    lo, hi = (rect.x0, rect.x1) if across_x else (rect.y0, rect.y1)
+    cut = _snap(lo + float(rng.uniform(0.38, 0.62)) * (hi - lo))
+    cut = min(max(cut, lo + MIN_ROOM_SIDE_M), hi - MIN_ROOM_SIDE_M)
+    if across_x:
+        return Rect(rect.x0, rect.y0, cut, rect.y1), Rect(cut, rect.y0, rect.x1, rect.y1)
+    return Rect(rect.x0, rect.y0, rect.x1, cut), Rect(rect.x0, cut, rect.x1, rect.y1)
+
+
+def _bsp(rng: np.random.Generator, rect: Rect, n_rooms: int) -> list[Rect]:
+    """Split ``rect`` into up to ``n_rooms`` rooms, always cutting a large one."""
+    leaves = [rect]
+    while len(leaves) < n_rooms:
+        areas = np.array([r.area_m2 if max(r.width_m, r.depth_m) >= 2 * MIN_ROOM_SIDE_M else 0.0
+                          for r in leaves])
+        if areas.sum() == 0:
+            break
+        i = int(rng.choice(len(leaves), p=areas ** 2 / (areas ** 2).sum()))
+        halves = _split(rng, leaves[i])
+        if halves is None:
+            break
+        leaves[i:i + 1] = list(halves)
+    return leaves
+
+
+def _house_rects(rng: np.random.Generator, n_rooms: int) -> tuple[list[Rect], int | None]:
+    """Room rectangles of one house and the index of its hallway (None without one)."""
+    area = float(np.clip(n_rooms * rng.uniform(*ROOM_AREA_M2), *HOUSE_AREA_M2))
+    aspect = float(rng.uniform(1.0, 1.7))
+    width = _snap(math.sqrt(area * aspect))
+    depth = _snap(area / width)
+    if n_rooms < 5 or (n_rooms == 5 and rng.random() < 0.5):
+        return _bsp(rng, Rect(0.0, 0.0, width, depth), n_rooms), None
+    hall_w = _snap(float(rng.uniform(*HALLWAY_WIDTH_M)))
+    rest = depth - hall_w
+    others = n_rooms - 1
+    if rest < 2 * MIN_BAND_DEPTH_M:  # too shallow for rooms on both sides: hall along one
+        hall = Rect(0.0, 0.0, width, hall_w)
+        return [hall] + _bsp(rng, Rect(0.0, hall_w, width, depth), others), 0
+    low = _snap(float(rng.uniform(0.4, 0.6)) * rest)
+    low = min(max(low, MIN_BAND_DEPTH_M), rest - MIN_BAND_DEPTH_M)
+    n_low = int(np.clip(round(others * low / rest), 1, others - 1))
+    hall = Rect(0.0, low, width, low + hall_w)
+    below = _bsp(rng, Rect(0.0, 0.0, width, low), n_low)
+    above = _bsp(rng, Rect(0.0, low + hall_w, width, depth), others - n_low)
+    return below + [hall] + above, len(below)
+
+
+def _reorient(rng: np.random.Generator, rects: list[Rect]) -> list[Rect]:
+    """Random transpose and mirrors, so hallways and big rooms are not always in one place."""
+    width = max(r.x1 for r in rects)
+    depth = max(r.y1 for r in rects)
+    out = rects
+    if rng.random() < 0.5:
+        out = [Rect(width - r.x1, r.y0, width - r.x0, r.y1) for r in out]
+    if rng.random() < 0.5:
+        out = [Rect(r.x0, depth - r.y1, r.x1, depth - r.y0) for r in out]
+    if rng.random() < 0.5:
+        out = [Rect(r.y0, r.x0, r.y1, r.x1) for r in out]
+    return [Rect(*(round(v, 3) for v in (r.x0, r.y0, r.x1, r.y1))) for r in out]
+
+
+_SIZE_RANK = {"living_room": 0.0, "bedroom": 1.5, "dining_room": 2.0, "kitchen": 2.2,
+              "office": 3.0, "laundry": 4.5, "bathroom": 5.0}
+_EXTRA_TYPES = {"bedroom": 3.0, "bathroom": 1.2, "dining_room": 1.2, "office": 1.0,
+                "laundry": 0.7}
+
+
+def _room_types(rng: np.random.Generator, n_rooms: int) -> list[str]:
+    """A living room, a kitchen, a bedroom and a bathroom, then a plausible mix."""
+    types = ["living_room", "kitchen", "bedroom", "bathroom"][:n_rooms]
+    caps = {"bedroom": 5, "bathroom": 1 + n_rooms // 5, "dining_room": 1, "office": 2,
+            "laundry": 1}
+    while len(types) < n_rooms:
+        options = [t for t in _EXTRA_TYPES if types.count(t) < caps[t]]
+        weights = np.array([_EXTRA_TYPES[t] for t in options])
+        types.append(options[int(rng.choice(len(options), p=weights / weights.sum()))])
+    return types
+
+
+def _assign_types(rng: np.random.Generator, rects: list[Rect], hall: int | None) -> list[str]:
+    """Large rooms become living rooms and bedrooms, small ones bathrooms and laundries."""
+    rooms = [i for i in range(len(rects)) if i != hall]
+    types = _room_types(rng, len(rooms))
+    by_area = sorted(rooms, key=lambda i: -rects[i].area_m2 * float(rng.uniform(0.85, 1.15)))
+    by_rank = sorted(types, key=lambda t: _SIZE_RANK[t] + float(rng.uniform(-0.6, 0.6)))
+    out = ["hallway"] * len(rects)
+    for i, room_type in zip(by_area, by_rank, strict=True):
+        out[i] = room_type
+    return out
+
+
+def _shared_edges(rects: list[Rect]) -> list[tuple[int, int, str, float, float, float]]:
+    """(i, j, axis, coord, lo, hi) for room pairs sharing enough wall for a doorway."""
+    need = DOOR_WIDTH_M[0] + 2 * DOOR_JAMB_M
+    edges = []
+    for i, a in enumerate(rects):
+        for j in range(i + 1, len(rects)):
+            b = rects[j]
+            if a.x1 == b.x0 or b.x1 == a.x0:
+                axis, coord = "y", (a.x1 if a.x1 == b.x0 else a.x0)
+                lo, hi = max(a.y0, b.y0), min(a.y1, b.y1)
+            elif a.y1 == b.y0 or b.y1 == a.y0:
+                axis, coord = "x", (a.y1 if a.y1 == b.y0 else a.y0)
+                lo, hi = max(a.x0, b.x0), min(a.x1, b.x1)
+            else:
+                continue
+            if hi - lo >= need - 1e-9:
+                edges.append((i, j, axis, coord, lo, hi))
+    return edges
+
+
+def _edge_weight(rng: np.random.Generator, types: list[str], i: int, j: int) -> float:
+    """Lower is preferred: hallways and living rooms are hubs, bathrooms leaves."""
+    w = float(rng.random())
+    pair = {types[i], types[j]}
+    w -= 1.0 if "hallway" in pair else 0.0
+    w -= 0.5 if "living_room" in pair else 0.0
+    w += 1.0 if pair & {"bathroom", "laundry"} else 0.0
+    w += 0.7 if pair == {"bedroom"} else 0.0
+    return w
+
+
+def _door_edges(rng: np.random.Generator, rects: list[Rect], types: list[str]) -> list | None:
+    """Edges of a spanning tree (Kruskal) plus a few extras; None if rooms cannot connect."""
+    edges = _shared_edges(rects)
+    weighted = sorted(((_edge_weight(rng, types, e[0], e[1]), k) for k, e in enumerate(edges)))
+    parent = list(range(len(rects)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    chosen = []
+    for _, k in weighted:
+        i, j = edges[k][0], edges[k][1]
+        if root(i) != root(j):
+            parent[root(i)] = root(j)
+            chosen.append(edges[k])
+        elif {types[i], types[j]} & {"bathroom", "laundry", "bedroom"} == set():
+            if rng.random() < EXTRA_DOOR_P:
+                chosen.append(edges[k])
+    if len({root(i) for i in range(len(rects))}) != 1:
+        return None
+    return sorted(chosen, key=lambda e: (e[0], e[1]))
+
+
+def _doorway(rng: np.random.Generator, edge: tuple) -> Doorway:
+    i, j, axis, coord, lo, hi = edge
+    n_widths = round((DOOR_WIDTH_M[1] - DOOR_WIDTH_M[0]) / GRID_M)
+    width = DOOR_WIDTH_M[0] + GRID_M * int(rng.integers(n_widths + 1))
+    width = min(width, _snap(hi - lo - 2 * DOOR_JAMB_M) - 1e-9)
+    width = _snap(max(width, DOOR_WIDTH_M[0]))
+    first = math.ceil((lo + DOOR_JAMB_M) / GRID_M - 1e-6)
+    last = math.floor((hi - DOOR_JAMB_M - width) / GRID_M + 1e-6)
+    start = round(GRID_M * int(rng.integers(first, last + 1)), 3)
+    return Doorway((i, j), axis, coord, start, round(start + width, 3))
+
+
+def plan_layout(rng: np.random.Generator) -> Layout:
+    """Rooms, their types and doorways; retried until every room can be reached."""
+    n_rooms = int(rng.integers(ROOM_COUNT[0], ROOM_COUNT[1] + 1))
+    for _ in range(200):
+        rects, hall = _house_rects(rng, n_rooms)
+        if len(rects) != n_rooms:  # the cuts ran out of space: draw another house shape
+            continue
+        rects = _reorient(rng, rects)
+        types = _assign_types(rng, rects, hall)
+        edges = _door_edges(rng, rects, types)
+        if edges is not None:
+            doorways = tuple(_doorway(rng, e) for e in edges)
+            return Layout(tuple(rects), tuple(types), doorways)
+    raise RuntimeError("could not lay out a connected house")  # pragma: no cover
+
+
+# --- walls -----------------------------------------------------------------------------
+
+def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for lo, hi in sorted(intervals):
+        if out and lo <= out[-1][1] + 1e-9:
+            out[-1] = (out[-1][0], max(out[-1][1], hi))
+        else:
+            out.append((lo, hi))
+    return out
+
+
+def _cut_gaps(lo: float, hi: float, gaps: list[tuple[float, float]]
+              ) -> list[tuple[float, float, bool, bool]]:
+    """Pieces of [lo, hi] outside the gaps, with whether each end is a door jamb."""
+    pieces, start, start_jamb = [], lo, False
+    for g_lo, g_hi in sorted(gaps):
+        if g_hi <= lo or g_lo >= hi:
+            continue
+        if g_lo > start:
+            pieces.append((start, g_lo, start_jamb, True))
+        start, start_jamb = g_hi, True
+    if hi > start:
+        pieces.append((start, hi, start_jamb, False))
+    return pieces
+
+
+def layout_walls(layout: Layout) -> tuple[Wall, ...]:
+    """One wall per stretch of room boundary, cut at doorways.
+
+    Shared boundaries are merged so two rooms never get two walls; wall ends that are not
+    door jambs run on by half a thickness so corners close without notches.
+    """
+    lines: dict[tuple[str, float], list[tuple[float, float]]] = {}
+    for r in layout.rects:
+        for key, span in ((("x", r.y0), (r.x0, r.x1)), (("x", r.y1), (r.x0, r.x1)),
+                          (("y", r.x0), (r.y0, r.y1)), (("y", r.x1), (r.y0, r.y1))):
+            lines.setdefault(key, []).append(span)
+    half = WALL_THICKNESS_M / 2
+    walls = []
+    for axis, coord in sorted(lines):
+        gaps = [(d.lo_m, d.hi_m) for d in layout.doorways
+                if d.axis == axis and d.coord_m == coord]
+        for lo, hi in _merge(lines[(axis, coord)]):
+            for a, b, a_jamb, b_jamb in _cut_gaps(lo, hi, gaps):
+                a = a if a_jamb else a - half
+                b = b if b_jamb else b + half
+                ends = ((a, coord), (b, coord)) if axis == "x" else ((coord, a), (coord, b))
+                walls.append(Wall(tuple(round(v, 3) for v in ends[0]),  # type: ignore[arg-type]
+                                  tuple(round(v, 3) for v in ends[1]),  # type: ignore[arg-type]
+                                  WALL_THICKNESS_M))
+    return tuple(walls)
+
+
+# --- furnishing geometry ---------------------------------------------------------------
+
+def _corners(x: float, y: float, yaw_rad: float, sx: float, sy: float) -> np.ndarray:
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    local = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) / 2
+    return local @ np.array([[c, s], [-s, c]]) + (x, y)
+
+
+def _separated(a: np.ndarray, b: np.ndarray, gap_m: float) -> bool:
+    """Separating-axis test for convex polygons: True if some axis splits them by gap_m."""
+    for poly in (a, b):
+        for k in range(len(poly)):
+            edge = poly[(k + 1) % len(poly)] - poly[k]
+            axis = np.array([-edge[1], edge[0]]) / np.hypot(*edge)
+            pa, pb = a @ axis, b @ axis
+            if pa.min() >= pb.max() + gap_m - 1e-9 or pb.min() >= pa.max() + gap_m - 1e-9:
+                return True
+    return False
+
+
+def _inside(poly: np.ndarray, rect: Rect) -> bool:
+    return bool(poly[:, 0].min() >= rect.x0 - 1e-9 and poly[:, 0].max() <= rect.x1 + 1e-9
+                and poly[:, 1].min() >= rect.y0 - 1e-9 and poly[:, 1].max() <= rect.y1 + 1e-9)
+
+
+def _wrap(yaw_rad: float) -> float:
+    wrapped = math.atan2(math.sin(yaw_rad), math.cos(yaw_rad))
+    for exact in (0.0, math.pi / 2, math.pi, -math.pi / 2):  # keep right angles exact
+        if abs(wrapped - exact) < 1e-9:
+            return exact
+    return math.pi if abs(wrapped + math.pi) < 1e-9 else wrapped
+
+
+@dataclass(frozen=True)
+class _Item:
+    """A placed (or proposed) object and the geometry the checks need."""
+
+    category: str
+    size_m: Vec3
+    color: cat.NamedColor
+    x: float
+    y: float
+    z_lo_m: float
+    yaw_rad: float
+    side: str | None = None  # the wall it backs onto, if any
+
+    @property
+    def z_hi_m(self) -> float:
+        return self.z_lo_m + self.size_m[2]
+
+    def corners(self) -> np.ndarray:
+        return _corners(self.x, self.y, self.yaw_rad, self.size_m[0], self.size_m[1])
+
+    def to_world(self, local_x: float, local_y: float) -> tuple[float, float]:
+        c, s = math.cos(self.yaw_rad), math.sin(self.yaw_rad)
+        return self.x + c * local_x - s * local_y, self.y + s * local_x + c * local_y
+
+
+@dataclass(frozen=True)
+class _Look:
+    """What is being placed: category, full extents and colour."""
+
+    category: str
+    size_m: Vec3
+    color: cat.NamedColor
+
+
+def _door_zones(rect: Rect, doorways: list[Doorway]
+                ) -> tuple[list[np.ndarray], list[tuple[float, float]]]:
+    """Keep-out polygons in front of this room's doorways and a probe point inside each."""
+    keepouts, probes = [], []
+    depth, side = DOOR_KEEPOUT_DEPTH_M, DOOR_KEEPOUT_SIDE_M
+    for d in doorways:
+        mid = (d.lo_m + d.hi_m) / 2
+        if d.axis == "x":
+            inward = -1.0 if abs(rect.y1 - d.coord_m) < 1e-6 else 1.0
+            y_far = d.coord_m + inward * depth
+            keepouts.append(Rect(d.lo_m - side, min(d.coord_m, y_far), d.hi_m + side,
+                                 max(d.coord_m, y_far)))
+            probes.append((mid, d.coord_m + inward * DOOR_PROBE_M))
+        else:
+            inward = -1.0 if abs(rect.x1 - d.coord_m) < 1e-6 else 1.0
+            x_far = d.coord_m + inward * depth
+            keepouts.append(Rect(min(d.coord_m, x_far), d.lo_m - side, max(d.coord_m, x_far),
+                                 d.hi_m + side))
+            probes.append((d.coord_m + inward * DOOR_PROBE_M, mid))
+    return [np.array(k.polygon()) for k in keepouts], probes
+
+
+# --- furnishing ------------------------------------------------------------------------
+
+class _RoomFurnisher:
+    """Places one room's objects, keeping doorways clear and the floor navigable."""
+
+    def __init__(self, rect: Rect, room_type: str, doorways: list[Doorway],
+                 rng: np.random.Generator) -> None:
+        self.rect, self.room_type, self.rng = rect, room_type, rng
+        self.inner = rect.inset(WALL_THICKNESS_M / 2 + 0.005)
+        self.keepouts, self.probes_xy = _door_zones(rect, doorways)
+        self.items: list[_Item] = []
+        self.max_fill = MAX_FILL_HALLWAY if room_type == "hallway" else MAX_FILL
+        self.base = self._wall_raster(doorways)
+
+    # raster checks ------------------------------------------------------------------
+
+    def _cell(self, x: float, y: float) -> tuple[int, int]:
+        rows, cols = self.base.shape
+        i = min(max(int((y - self.rect.y0) / GRID_M), 0), rows - 1)
+        j = min(max(int((x - self.rect.x0) / GRID_M), 0), cols - 1)
+        return i, j
+
+    def _wall_raster(self, doorways: list[Doorway]) -> np.ndarray:
+        """The room at GRID_M with its half-walls (one cell) as obstacles, open at doors."""
+        r = self.rect
+        grid = np.zeros((round(r.depth_m / GRID_M), round(r.width_m / GRID_M)), np.uint8)
+        grid[0, :] = grid[-1, :] = grid[:, 0] = grid[:, -1] = 1
+        for d in doorways:
+            if d.axis == "x":
+                row = 0 if abs(d.coord_m - r.y0) < 1e-6 else -1
+                grid[row, round((d.lo_m - r.x0) / GRID_M):round((d.hi_m - r.x0) / GRID_M)] = 0
+            else:
+                col = 0 if abs(d.coord_m - r.x0) < 1e-6 else -1
+                grid[round((d.lo_m - r.y0) / GRID_M):round((d.hi_m - r.y0) / GRID_M), col] = 0
+        return grid
+
+    def _obstacles(self, items: list[_Item]) -> np.ndarray:
+        grid = self.base.copy()
+        origin = np.array([self.rect.x0, self.rect.y0])
+        polys = [np.round(((it.corners() - origin) / GRID_M - 0.5) * 8).astype(np.int32)
+                 for it in items]
+        if polys:
+            cv2.fillPoly(grid, polys, 1, lineType=cv2.LINE_8, shift=3)
+        return grid
+
+    def _navigable(self, items: list[_Item]) -> bool:
+        """Free floor stays one piece that touches every doorway and sees every object."""
+        free = ndimage.distance_transform_edt(self._obstacles(items) == 0) * GRID_M > CLEARANCE_M
+        labels, _ = ndimage.label(free)
+        probe_labels = {int(labels[self._cell(*p)]) for p in self.probes_xy}
+        if len(probe_labels) != 1 or 0 in probe_labels:
+            return False
+        main = labels == probe_labels.pop()
+        if main.sum() * GRID_M ** 2 < max(1.0, MIN_FREE_SHARE * self.rect.area_m2):
+            return False
+        reach_m = ndimage.distance_transform_edt(~main) * GRID_M
+        return all(self._reach_m(reach_m, it) <= VIEW_REACH_M for it in items)
+
+    def _reach_m(self, reach_m: np.ndarray, item: _Item) -> float:
+        """Distance from the main free area to the object's outline (sampled, so an upper
+        bound: a conservative check)."""
+        corners = item.corners()
+        best = math.inf
+        for k in range(4):
+            a, b = corners[k], corners[(k + 1) % 4]
+            n = max(2, int(np.hypot(*(b - a)) / 0.1) + 1)
+            for t in np.linspace(0.0, 1.0, n):
+                best = min(best, float(reach_m[self._cell(*(a + t * (b - a)))]))
+        return best
+
+    # geometric checks ---------------------------------------------------------------
+
+    def _fits(self, cand: _Item, support: _Item | None) -> bool:
+        poly = cand.corners()
+        if not _inside(poly, self.inner):
+            return False
+        if support is not None and not _inside(poly, _bounds(support.corners())):
+            return False
+        if cand.z_hi_m > WALL_HEIGHT_M - 0.05:
+            return False
+        if not all(_separated(poly, k, 0.0) for k in self.keepouts):
+            return False
+        for it in self.items:
+            z_overlap = cand.z_lo_m < it.z_hi_m - 1e-6 and it.z_lo_m < cand.z_hi_m - 1e-6
+            if z_overlap and not _separated(poly, it.corners(), FURNITURE_GAP_M):
+                return False
+        if cand.z_lo_m == 0.0:
+            floor = sum(it.size_m[0] * it.size_m[1] for it in self.items if it.z_lo_m == 0.0)
+            if floor + cand.size_m[0] * cand.size_m[1] > self.max_fill * self.rect.area_m2:
+                return False
+        return self._navigable(self.items + [cand])
+
+    # poses --------------------------------------------------------------------------
+
+    def _wall_pose(self, size: Vec3, side: str, t: float, gap_m: float):
+        """Centre of an object whose back (+y) is ``gap_m`` off wall ``side``."""
+        sx, sy = size[0], size[1]
+        r = self.inner
+        if side in "NS":
+            lo, hi = r.x0 + sx / 2, r.x1 - sx / 2
+            y = r.y1 - gap_m - sy / 2 if side == "N" else r.y0 + gap_m + sy / 2
+            return None if lo > hi else (lo + t * (hi - lo), y)
+        lo, hi = r.y0 + sx / 2, r.y1 - sx / 2
+        x = r.x1 - gap_m - sy / 2 if side == "E" else r.x0 + gap_m + sy / 2
+        return None if lo > hi else (x, lo + t * (hi - lo))
+
+    def _wall_poses(self, look: _Look, mode: str, n: int) -> Iterator[_Item]:
+        sides = ("N", "S", "E", "W")
+        lengths = np.array([self.inner.width_m if s in "NS" else self.inner.depth_m
+                            for s in sides])
+        for _ in range(n):
+            side = sides[int(self.rng.choice(4, p=lengths / lengths.sum()))]
+            t = float(self.rng.integers(2)) if mode == "corner" else float(self.rng.random())
+            z_lo = 0.0
+            if mode == "hung":
+                lo, hi = cat.CATEGORIES[look.category].mount_m or (1.2, 1.5)
+                z_lo = float(self.rng.uniform(lo, hi))
+            gap = 0.003 if mode == "hung" else 0.02
+            xy = self._wall_pose(look.size_m, side, t, gap)
+            if xy is not None:
+                yield _item(look, xy, z_lo, _SIDE_YAW_RAD[side], side)
+
+    def _center_poses(self, look: _Look, n: int) -> Iterator[_Item]:
+        size = look.size_m
+        for _ in range(n):
+            yaw = float(self.rng.choice([0.0, math.pi / 2]))
+            ex, ey = (size[0], size[1]) if yaw == 0.0 else (size[1], size[0])
+            r = self.inner
+            room_x = r.width_m - ex - 1.2
+            room_y = r.depth_m - ey - 1.2
+            x = (r.x0 + r.x1) / 2 + float(self.rng.uniform(-0.3, 0.3)) * max(room_x, 0.0)
+            y = (r.y0 + r.y1) / 2 + float(self.rng.uniform(-0.3, 0.3)) * max(room_y, 0.0)
+            yield _item(look, (x, y), 0.0, yaw, None)
+
+    def _relative_poses(self, look: _Look, mode: str, anchor: _Item) -> Iterator[_Item]:
+        """Poses in the anchor's frame (its back is +y, its front -y)."""
+        ax, ay, _ = anchor.size_m
+        sx, sy, _ = look.size_m
+        rng = self.rng
+        if mode == "front":
+            for _ in range(4):
+                local = (0.0, -(ay / 2 + float(rng.uniform(0.35, 0.5)) + sy / 2))
+                yield _rel(look, anchor, local, 0.0, 0.0)
+        elif mode == "facing":
+            for _ in range(4):
+                local = (float(rng.uniform(-0.15, 0.15)) * ax,
+                         -(ay / 2 + float(rng.uniform(0.05, 0.2)) + sy / 2))
+                yield _rel(look, anchor, local, math.pi, 0.0)
+        elif mode == "beside":
+            first = float(rng.choice([-1.0, 1.0]))
+            for sign in (first, -first):
+                local = (sign * (ax / 2 + float(rng.uniform(0.03, 0.08)) + sx / 2),
+                         ay / 2 - sy / 2)
+                yield _rel(look, anchor, local, 0.0, 0.0, anchor.side)
+        elif mode == "around":
+            yield from self._around_poses(look, anchor)
+        elif mode == "on":
+            for _ in range(4):
+                free_x = max(ax - sx - 0.04, 0.0)
+                local = (float(rng.uniform(-0.5, 0.5)) * free_x, max(ay - sy - 0.04, 0) / 2)
+                yield _rel(look, anchor, local, 0.0, anchor.z_hi_m)
+        elif mode == "above" and anchor.side is not None:
+            lo, hi = cat.CATEGORIES[look.category].mount_m or (1.2, 1.5)
+            z_lo = max(float(rng.uniform(lo, hi)), anchor.z_hi_m + 0.1)
+            yield _rel(look, anchor, (0.0, ay / 2 - sy / 2), 0.0, z_lo, anchor.side)
+
+    def _around_poses(self, look: _Look, table: _Item) -> Iterator[_Item]:
+        """Seats round a table, long sides first and alternating; islands get one side."""
+        tx, ty, _ = table.size_m
+        sy = look.size_m[1]
+        gap = float(self.rng.uniform(0.06, 0.12))
+        per_side = max(1, int(tx / 0.62))
+        slots = []
+        for k in range(per_side):
+            x = -tx / 2 + (k + 0.5) * tx / per_side
+            slots.append(((x, -(ty / 2 + gap + sy / 2)), math.pi))
+            if table.category != "kitchen_island":
+                slots.append(((x, ty / 2 + gap + sy / 2), 0.0))
+        if table.category != "kitchen_island":
+            slots.append(((tx / 2 + gap + sy / 2, 0.0), -math.pi / 2))
+            slots.append(((-(tx / 2 + gap + sy / 2), 0.0), math.pi / 2))
+        for local, yaw in slots:
+            yield _rel(look, table, local, yaw, 0.0)
+
+    # placing ------------------------------------------------------------------------
+
+    def _poses(self, look: _Look, mode: str, anchors: list[_Item]) -> Iterator[tuple]:
+        """(candidate, support) pairs to try, in order."""
+        if mode in ("wall", "corner", "hung"):
+            for c in self._wall_poses(look, mode, 16):
+                yield c, None
+            if mode == "corner":
+                for c in self._wall_poses(look, "wall", 8):
+                    yield c, None
+        elif mode == "center":
+            for c in self._center_poses(look, 10):
+                yield c, None
+            for c in self._wall_poses(look, "wall", 10):
+                yield c, None
+        else:
+            for k in self.rng.permutation(len(anchors)):
+                anchor = anchors[int(k)]
+                for c in self._relative_poses(look, mode, anchor):
+                    yield c, (anchor if mode == "on" else None)
+
+    def place(self, category: str, mode: str, anchors: list[_Item],
+              look: tuple[Vec3, cat.NamedColor] | None, required: bool) -> bool:
+        """Try sizes (shrinking when required) and poses; keep the first that fits."""
+        entry = cat.CATEGORIES[category]
+        on_top = mode == "on"
+        lo = (entry.on_top_size_m or entry.size_m)[0] if on_top else entry.size_m[0]
+        n_sizes = 6 if required else 2
+        for attempt in range(n_sizes):
+            size, color = look or cat.sample_object(category, self.rng, on_top)
+            shrink = attempt / max(n_sizes - 1, 1) if required else 0.0
+            size = tuple(round(a + (s - a) * (1.0 - shrink), 3) for a, s in zip(lo, size,
+                                                                                strict=True))
+            for cand, support in self._poses(_Look(category, size, color), mode, anchors):
+                if self._fits(cand, support):
+                    self.items.append(cand)
+                    return True
+            if look is not None:
+                break
+        return False
+
+    def furnish(self) -> None:
+        for rule in cat.ROOM_RULES.get(self.room_type, ()):
+            if self.rng.random() >= rule.probability:
+                continue
+            anchors = [it for it in self.items if it.category == rule.anchor]
+            if rule.anchor is not None and not anchors:
+                continue
+            n = int(self.rng.integers(rule.count[0], rule.count[1] + 1))
+            look = None
+            if rule.same_look:
+                look = cat.sample_object(rule.category, self.rng, rule.mode == "on")
+            for _ in range(n):
+                self.place(rule.category, rule.mode, anchors, look, rule.required)
+        self._add_unexpected()
+
+    def _add_unexpected(self) -> None:
+        """Now and then something that does not belong: a plant in a bathroom."""
+        expected = cat.expected_categories(self.room_type)
+        pool = [c for c in cat.UNEXPECTED if c not in expected]
+        n_extra = int(self.rng.binomial(max(len(self.items), 1), cat.UNEXPECTED_RATE))
+        for _ in range(n_extra):
+            category = pool[int(self.rng.integers(len(pool)))]
+            mode = cat.UNEXPECTED[category]
+            supports = [it for it in self.items if it.category in cat.SUPPORTS]
+            if mode == "on" and not supports:
+                continue
+            self.place(category, mode, supports, None, False)
+
+
+def _rel(look: _Look, anchor: _Item, local: tuple[float, float], yaw_rad: float,
+         z_lo: float, side: str | None = None) -> _Item:
+    """A pose given in the anchor's frame."""
+    return _item(look, anchor.to_world(*local), z_lo, anchor.yaw_rad + yaw_rad, side)
+
+
+def _item(look: _Look, xy: tuple[float, float], z_lo: float, yaw_rad: float,
+          side: str | None) -> _Item:
+    """Rounded to millimetres here, so the checks see exactly what the file will hold."""
+    return _Item(look.category, look.size_m, look.color, round(xy[0], 3), round(xy[1], 3),
+                 round(z_lo, 3), _wrap(yaw_rad), side)
+
+
+def _bounds(poly: np.ndarray) -> Rect:
+    return Rect(float(poly[:, 0].min()), float(poly[:, 1].min()), float(poly[:, 0].max()),
+                float(poly[:, 1].max()))
+
+
+def _to_object(item: _Item, object_id: str, room_id: str, rng: np.random.Generator
+               ) -> SceneObject:
+    entry = cat.CATEGORIES[item.category]
+    position = (item.x, item.y, round(item.z_lo_m + item.size_m[2] / 2, 4))
+    return SceneObject(
+        id=object_id, category=item.category, room=room_id, position=position,
+        yaw_rad=item.yaw_rad, size=item.size_m, color_rgb=item.color.rgb,
+        parts=cat.build_parts(item.category, item.size_m, item.color, rng),
+        description=entry.describe(item.color),
+    )
+
+
+def _rooms_doorways(layout: Layout, index: int) -> list[Doorway]:
+    return [d for d in layout.doorways if index in d.rooms]
+
+
+# --- public ----------------------------------------------------------------------------
+
+def generate_house(seed: int, house_id: str) -> Scene:
+    """A furnished house, the same for the same seed on every machine."""
+    rng = np.random.default_rng(seed)
+    layout = plan_layout(rng)
+    rooms = tuple(Room(f"r{i}", t, r.polygon())
+                  for i, (r, t) in enumerate(zip(layout.rects, layout.types, strict=True)))
+    objects: list[SceneObject] = []
+    for i, (rect, room_type) in enumerate(zip(layout.rects, layout.types, strict=True)):
+        furnisher = _RoomFurnisher(rect, room_type, _rooms_doorways(layout, i), rng)
+        furnisher.furnish()
+        for item in furnisher.items:
+            objects.append(_to_object(item, f"o{len(objects)}", f"r{i}", rng))
+    return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), tuple(objects))
+
+
+def house_seeds(count: int, seed: int) -> list[int]:
+    """Independent per-house seeds; house i is the same whatever ``count`` is."""
+    return [int(s.generate_state(1, np.uint64)[0])
+            for s in np.random.SeedSequence(seed).spawn(count)]
+
+
+def generate_houses(count: int, seed: int, prefix: str = "house") -> list[Scene]:
+    """``count`` houses with ids ``{prefix}_0000``, ``{prefix}_0001``, ..."""
+    return [generate_house(s, f"{prefix}_{i:04d}")
+            for i, s in enumerate(house_seeds(count, seed))]
