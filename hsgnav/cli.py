@@ -113,7 +113,15 @@ async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps
 
     from tqdm import tqdm
 
-    from hsgnav.report import ROW_HEADER, markdown_table, result_row, write_results
+    from hsgnav.report import (
+        SUMMARY_HEADER,
+        markdown_table,
+        result_row,
+        stream_header,
+        stream_line,
+        summary_rows,
+        write_results,
+    )
     from hsgnav.runner import Runner, wait_for_services
     from hsgnav.runtime.config import ServiceConfig, load_config
     from hsgnav.runtime.node import Node
@@ -123,25 +131,21 @@ async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps
         await wait_for_services(node, ["sim", "planner"], wait_s)
         runner = Runner(node, max_steps=max_steps)
         bar = tqdm(total=len(episodes), disable=not progress, unit="ep", file=sys.stderr)
-        rows = []
+        bar.write(stream_header(), file=sys.stdout)
 
         def on_result(result) -> None:
-            rows.append(result_row(result))
+            bar.write(stream_line(result_row(result)), file=sys.stdout)
             bar.update(1)
-            if not progress:
-                print(" | ".join(rows[-1]), flush=True)
 
         results = await runner.run(episodes, on_result)
         bar.close()
     finally:
         await node.close()
-    print(markdown_table(ROW_HEADER, rows))
     if out_dir is not None:
         summary = write_results(out_dir, agent, results)
     else:
         from hsgnav.metrics import summarize
         summary = summarize([r.metrics for r in results if r.metrics is not None])
-    from hsgnav.report import SUMMARY_HEADER, summary_rows
     print()
     print(markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)))
     return results

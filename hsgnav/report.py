@@ -16,6 +16,20 @@ ROW_HEADER = ("episode", "scene", "target", "d0 m", "steps", "success", "SPL", "
               "DTG m", "wall s")
 
 
+ROW_WIDTHS = (22, 14, 14, 6, 5, 20, 6, 7, 6, 6)
+
+
+def stream_line(cells: Sequence[str], widths: Sequence[int] = ROW_WIDTHS) -> str:
+    """One markdown row with fixed widths, for rows printed as they arrive."""
+    padded = (str(c).ljust(w) for c, w in zip(cells, widths, strict=True))
+    return "| " + " | ".join(padded) + " |"
+
+
+def stream_header(header: Sequence[str] = ROW_HEADER,
+                  widths: Sequence[int] = ROW_WIDTHS) -> str:
+    return stream_line(header, widths) + "\n|" + "|".join("-" * (w + 2) for w in widths) + "|"
+
+
 def result_row(result: EpisodeResult) -> tuple[str, ...]:
     ep = result.episode
     m = result.metrics
@@ -24,7 +38,7 @@ def result_row(result: EpisodeResult) -> tuple[str, ...]:
                 f"error: {result.error}", "-", "-", "-", f"{result.wall_s:.1f}")
     return (ep.episode_id, ep.scene_id, ep.object_category, f"{m.d0_m:.2f}", str(m.steps),
             "yes" if m.success else "no", f"{m.spl:.3f}", f"{m.soft_spl:.3f}",
-            f"{m.dtg_m:.2f}", f"{result.wall_s:.1f}")
+            f"{m.dtg_m:.3f}", f"{result.wall_s:.1f}")
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:

@@ -36,12 +36,14 @@ from hsgnav.runtime.service import Service
 from hsgnav.scene.model import Scene, load_scene
 from services.sim.camera import CameraProfile
 from services.sim.core import SimCore, SimFault, SimSettings, pose_msg
-from services.sim.world import Frame
+from services.sim.world import Frame, RenderSettings, SimWorld
 
 log = logging.getLogger(__name__)
 
 
 class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
+    """Keys of the sim service (``HSGNAV_SIM__<KEY>`` in the environment)."""
+
     scenes_dir: str = "data/scenes"      # holds {scene_id}.scene.json (or {scene_id}.json)
     width_px: int = 640
     height_px: int = 480
@@ -50,7 +52,14 @@ class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     min_depth_m: float = 0.5
     max_depth_m: float = 5.0
     scene_cache_size: int = 2
+    renderer: str = "tiny"               # tiny (CPU) | egl (GPU through pybullet's EGL plugin)
     ground_truth_rpc: bool = True        # labelled oracle access; off for agent-only runs
+
+    def __post_init__(self) -> None:
+        RenderSettings(renderer=self.renderer)  # raises naming the allowed renderers
+        CameraProfile(width_px=self.width_px, height_px=self.height_px,
+                      hfov_deg=self.hfov_deg, height_m=self.camera_height_m,
+                      min_depth_m=self.min_depth_m, max_depth_m=self.max_depth_m)
 
 
 def scene_path(scenes_dir: str | Path, scene_id: str) -> Path:
@@ -84,8 +93,10 @@ class SimService(Service[SimConfig]):
         camera = CameraProfile(width_px=config.width_px, height_px=config.height_px,
                                hfov_deg=config.hfov_deg, height_m=config.camera_height_m,
                                min_depth_m=config.min_depth_m, max_depth_m=config.max_depth_m)
+        render = RenderSettings(renderer=config.renderer)
         self.core = SimCore(self._load_scene, camera,
-                            SimSettings(scene_cache_size=config.scene_cache_size))
+                            SimSettings(scene_cache_size=config.scene_cache_size),
+                            make_world=lambda scene, cam: SimWorld(scene, cam, render))
         self._lock = asyncio.Lock()
 
     def _load_scene(self, scene_id: str) -> Scene:

@@ -1,0 +1,58 @@
+"""The ``hsgnav`` command: seeded data is reproducible, eval writes its tables."""
+
+from __future__ import annotations
+
+import json
+import shutil
+
+from hsgnav.cli import main
+from hsgnav.episodes import load_episodes
+from tests.conftest import DATA
+
+
+def _generate(out, seed: int) -> None:
+    assert main(["scenes", "generate", "--count", "4", "--seed", str(seed),
+                 "--out", str(out / "scenes")]) == 0
+    assert main(["episodes", "generate", "--scenes", str(out / "scenes"), "--per-scene", "6",
+                 "--seed", str(seed), "--out", str(out / "episodes.json.gz")]) == 0
+
+
+def test_same_seed_gives_byte_identical_houses_and_episodes(tmp_path):
+    _generate(tmp_path / "a", 11)
+    _generate(tmp_path / "b", 11)
+    _generate(tmp_path / "c", 12)
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*.*"))
+    assert len(files) == 5
+    for rel in files:
+        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes()
+    assert (tmp_path / "a" / "episodes.json.gz").read_bytes() != \
+        (tmp_path / "c" / "episodes.json.gz").read_bytes()
+    episodes = load_episodes(tmp_path / "a" / "episodes.json.gz")
+    assert len(episodes) == 24
+    long_share = sum(e.info["geodesic_distance_m"] > 10 for e in episodes) / len(episodes)
+    assert long_share >= 1 / 3
+
+
+def test_scenes_show_writes_a_png(tmp_path):
+    out = tmp_path / "two_rooms.png"
+    assert main(["scenes", "show", str(DATA / "two_rooms.scene.json"), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_eval_runs_the_example_episodes_through_the_services(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
+    monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    code = main(["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
+                 str(scenes), "--agent", "oracle", "--out", str(tmp_path / "out"),
+                 "--no-progress"])
+    assert code == 0
+    lines = (tmp_path / "out" / "oracle" / "episodes.jsonl").read_text().splitlines()
+    rows = [json.loads(line) for line in lines]
+    assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
+    assert all(r["metrics"]["success"] for r in rows)
+    summary = json.loads((tmp_path / "out" / "oracle" / "summary.json").read_text())
+    assert summary["overall"]["SR"]["mean"] == 1.0 and summary["errors"] == 0
+    assert "| oracle | all" in capsys.readouterr().out
