@@ -160,7 +160,7 @@ class SimCore:
         return self.episode_info(), pose_msg(self.episode.pose)
 
     def episode_info(self) -> EpisodeInfo:
-        ep = self._current()
+        ep = self.current()
         s = self.settings
         return EpisodeInfo(
             episode_uid=ep.uid, episode_id=ep.spec.episode_id, scene_id=ep.spec.scene_id,
@@ -170,7 +170,7 @@ class SimCore:
             agent_height_m=s.agent_height_m, forward_step_m=s.forward_step_m,
             turn_angle_deg=s.turn_angle_deg)
 
-    def _current(self, uid: str | None = None) -> EpisodeState:
+    def current(self, uid: str | None = None) -> EpisodeState:
         ep = self.episode
         if ep is None:
             raise SimFault(ErrorCode.UNAVAILABLE, "no episode: call reset first")
@@ -181,7 +181,7 @@ class SimCore:
 
     def step(self, uid: str, step: int, action: Action) -> StepReply:
         """Apply ``action`` at ``step``; a repeat of an applied step replays its reply."""
-        ep = self._current(uid)
+        ep = self.current(uid)
         if step in ep.replies:
             done_action, reply = ep.replies[step]
             if done_action is not action:
@@ -212,11 +212,11 @@ class SimCore:
         return reply
 
     def render(self) -> Frame:
-        ep = self._current()
+        ep = self.current()
         return ep.assets.world.render(ep.pose.x, ep.pose.y, ep.pose.yaw_rad)
 
     def metrics(self, uid: str) -> EpisodeMetrics:
-        ep = self._current(uid)
+        ep = self.current(uid)
         if not ep.done:
             raise SimFault(ErrorCode.UNAVAILABLE, f"episode '{uid}' is still running "
                            f"(step {ep.step})", "episode_uid")

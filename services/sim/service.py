@@ -170,7 +170,7 @@ class SimService(Service[SimConfig]):
         if not self.config.ground_truth_rpc:
             raise SimFault(ErrorCode.UNAVAILABLE, "ground truth is disabled in this sim "
                            "(ground_truth_rpc: false)")
-        ep = self.core._current(request.episode_uid)
+        ep = self.core.current(request.episode_uid)
         grid = ep.assets.grid
         return GroundTruthReply(
             episode_uid=ep.uid, goal_object_ids=list(ep.spec.goal_object_ids),
