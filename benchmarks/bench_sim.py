@@ -228,7 +228,7 @@ def bench_procs(data_dir: Path, specs: dict[str, EpisodeSpec], steps: int,
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=30, help="timed steps per table row")
+    parser.add_argument("--steps", type=int, default=50, help="timed steps per table row")
     parser.add_argument("--warmup", type=int, default=3, help="untimed steps first")
     parser.add_argument("--seed", type=int, default=0, help="seed of the generated house")
     parser.add_argument("--only", choices=["inproc", "procs"], help="run one part only")

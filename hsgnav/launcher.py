@@ -41,6 +41,17 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
+def wait_port(port: int, timeout_s: float = 10.0) -> None:
+    """Return once something accepts TCP connections on 127.0.0.1:``port``."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket() as sock:
+            if sock.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.05)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {timeout_s} s")
+
+
 @dataclass(frozen=True)
 class LaunchSpec:
     name: str
@@ -158,19 +169,8 @@ class LocalLauncher:
                 spec.argv, env=env, stdout=log_file, stderr=subprocess.STDOUT,
                 cwd=repo_root, start_new_session=True)
             log_file.close()
-            if spec.name == "router":
-                self._wait_port(self.rewriter.ports.get("7447"))
-
-    def _wait_port(self, port: int | None, timeout_s: float = 10.0) -> None:
-        if port is None:
-            return
-        deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            with socket.socket() as sock:
-                if sock.connect_ex(("127.0.0.1", port)) == 0:
-                    return
-            time.sleep(0.05)
-        raise TimeoutError(f"router did not listen on 127.0.0.1:{port} within {timeout_s} s")
+            if spec.name == "router" and "7447" in self.rewriter.ports:
+                wait_port(self.rewriter.ports["7447"])
 
     def check_running(self) -> None:
         dead = {n: p.returncode for n, p in self.processes.items() if p.poll() is not None}

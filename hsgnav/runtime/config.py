@@ -5,7 +5,7 @@ silently falls back to a default.
 
 Environment overrides use ``HSGNAV_`` plus the upper-cased key path joined by ``__``:
 ``HSGNAV_ROBOT=r1`` and ``HSGNAV_ZENOH__CONNECT='["tcp/router:7447"]'`` apply to every
-service; ``HSGNAV_SIM__RENDER_WIDTH_PX=320`` applies to the service ``sim`` only. Values
+service; ``HSGNAV_SIM__WIDTH_PX=320`` applies to the service ``sim`` only. Values
 are parsed as YAML scalars or flow sequences (``320``, ``true``, ``[a, b]``).
 """
 
