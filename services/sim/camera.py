@@ -21,6 +21,7 @@ import numpy as np
 
 from hsgnav._validate import as_float, as_int
 from hsgnav.errors import FormatError
+from hsgnav.geometry import world_T_camera
 
 
 @dataclass(frozen=True)
@@ -63,18 +64,8 @@ class CameraProfile:
         return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
     def world_T_camera(self, x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
-        """4x4 pose of the optical frame in the world for an agent at (x, y) facing yaw.
-
-        Columns of the rotation are the optical axes in world coordinates: x (right) is
-        (sin yaw, -cos yaw, 0), y (down) is -z, z (forward) is (cos yaw, sin yaw, 0).
-        """
-        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-        return np.array([
-            [s, 0.0, c, x_m],
-            [-c, 0.0, s, y_m],
-            [0.0, -1.0, 0.0, self.height_m],
-            [0.0, 0.0, 0.0, 1.0],
-        ])
+        """4x4 pose of the optical frame (OpenCV axes) for an agent at (x, y) facing yaw."""
+        return world_T_camera(x_m, y_m, yaw_rad, self.height_m)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
