@@ -53,7 +53,8 @@ def soft_spl(d0: float, d_final: float, path_length: float) -> float:
 def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
                     object_category: str, stop_called: bool, d0_m: float, dtg_m: float,
                     path_length_m: float, steps: int, collisions: int,
-                    success_distance_m: float = SUCCESS_THRESHOLD_M) -> EpisodeMetrics:
+                    success_distance_m: float = SUCCESS_THRESHOLD_M,
+                    trajectory_xy_m: list[tuple[float, float]] | None = None) -> EpisodeMetrics:
     """The wire message of one finished episode, from the raw quantities it produced."""
     s1 = success(stop_called, dtg_m, success_distance_m)
     s2 = success(stop_called, dtg_m, 0.2)
@@ -63,7 +64,7 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
         spl=spl(s1, d0_m, path_length_m), spl_0_2m=spl(s2, d0_m, path_length_m),
         soft_spl=soft_spl(d0_m, dtg_m, path_length_m), dtg_m=dtg_m, d0_m=d0_m,
         path_length_m=path_length_m, steps=steps, collisions=collisions,
-        stop_called=bool(stop_called))
+        stop_called=bool(stop_called), trajectory_xy_m=list(trajectory_xy_m or []))
 
 
 def mean_ci95(values) -> dict[str, Any]:

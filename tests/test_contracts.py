@@ -16,6 +16,11 @@ from tests.golden.samples import HERE as GOLDEN_DIR
 from tests.golden.samples import SAMPLES
 
 
+def unpack(data: bytes):
+    """Plain msgpack, as another language would read it (int map keys allowed)."""
+    return msgpack.unpackb(data, strict_map_key=False)
+
+
 def message_types() -> list[type]:
     return [t for _, t in inspect.getmembers(m, inspect.isclass)
             if issubclass(t, m.Message) and t is not m.Message]
@@ -35,8 +40,20 @@ def test_golden_file_decodes_to_the_sample_and_encodes_back_byte_for_byte(name):
     assert encode(sample) == golden
 
 
+def test_older_golden_files_still_decode_after_additive_changes():
+    history = sorted((GOLDEN_DIR / "history").glob("*.msgpack"))
+    assert history, "the observation grew fields in @v1; its first encoding is kept"
+    for path in history:
+        name = path.name.split(".")[0]
+        sample = SAMPLES[name]
+        old = decode(path.read_bytes(), type(sample))
+        shared = unpack(path.read_bytes()).keys()
+        for field in shared:
+            assert getattr(old, field) == getattr(sample, field), (path.name, field)
+
+
 def test_wire_format_is_plain_msgpack_maps_with_arrays_as_bytes_dtype_shape():
-    raw = msgpack.unpackb((GOLDEN_DIR / "observation.msgpack").read_bytes())
+    raw = unpack((GOLDEN_DIR / "observation.msgpack").read_bytes())
     assert raw["step"] == 4 and raw["pose"]["yaw_rad"] == 0.5
     depth = raw["depth_m"]
     assert depth["dtype"] == "float32" and depth["shape"] == [3, 4]
@@ -45,7 +62,7 @@ def test_wire_format_is_plain_msgpack_maps_with_arrays_as_bytes_dtype_shape():
 
 
 def test_unknown_fields_are_ignored_for_additive_changes():
-    raw = msgpack.unpackb(encode(SAMPLES["pose"]))
+    raw = unpack(encode(SAMPLES["pose"]))
     raw["covariance"] = [1, 2, 3]
     assert decode(msgpack.packb(raw), m.Pose) == SAMPLES["pose"]
 
@@ -57,7 +74,7 @@ def test_unknown_fields_are_ignored_for_additive_changes():
     (lambda r: r.update(episode_uid=None), "episode_uid"),
 ])
 def test_invalid_step_request_names_the_field(mutate, field):
-    raw = msgpack.unpackb(encode(SAMPLES["step_request"]))
+    raw = unpack(encode(SAMPLES["step_request"]))
     mutate(raw)
     with pytest.raises(ContractError) as info:
         decode(msgpack.packb(raw), m.StepRequest)
@@ -66,7 +83,7 @@ def test_invalid_step_request_names_the_field(mutate, field):
 
 
 def test_nested_missing_field_is_named_with_its_path():
-    raw = msgpack.unpackb(encode(SAMPLES["reset_request"]))
+    raw = unpack(encode(SAMPLES["reset_request"]))
     del raw["episode"]["scene_id"]
     with pytest.raises(ContractError) as info:
         decode(msgpack.packb(raw), m.ResetRequest)
@@ -74,7 +91,7 @@ def test_nested_missing_field_is_named_with_its_path():
 
 
 def test_domain_validation_names_the_field():
-    raw = msgpack.unpackb(encode(SAMPLES["reset_request"]))
+    raw = unpack(encode(SAMPLES["reset_request"]))
     raw["episode"]["task"] = "pointnav"
     with pytest.raises(ContractError) as info:
         decode(msgpack.packb(raw), m.ResetRequest)
@@ -82,12 +99,12 @@ def test_domain_validation_names_the_field():
 
 
 def test_observation_with_inconsistent_array_is_rejected():
-    raw = msgpack.unpackb(encode(SAMPLES["observation"]))
+    raw = unpack(encode(SAMPLES["observation"]))
     raw["depth_m"]["shape"] = [3, 5]
     with pytest.raises(ContractError) as info:
         decode(msgpack.packb(raw), m.Observation)
     assert info.value.field == "depth_m"
-    raw = msgpack.unpackb(encode(SAMPLES["observation"]))
+    raw = unpack(encode(SAMPLES["observation"]))
     raw["rgb"]["dtype"] = "float32"
     raw["rgb"]["data"] = raw["rgb"]["data"] * 4
     with pytest.raises(ContractError) as info:

@@ -179,6 +179,10 @@ class Observation(Message):
     instance_id: NDArray    # uint16 [H, W], 0 = no object, k+1 = k-th object of the scene
     collided: bool = False  # the action that led here hit something
     done: bool = False
+    camera: CameraInfo | None = None
+    # The simulated semantic sensor: true category of each instance id in the frame.
+    # Only a detector model may read it (services/mapper/detector.py).
+    instance_categories: dict[int, str] = {}
 
     def validate(self) -> None:
         for name in ("rgb", "depth_m", "instance_id"):
@@ -223,9 +227,14 @@ class EpisodeMetrics(Message):
     steps: int
     collisions: int
     stop_called: bool
+    trajectory_xy_m: list[tuple[float, float]] = []   # start, then each new position
 
 
 class MetricsRequest(Message):
+    episode_uid: str
+
+
+class EpisodeInfoRequest(Message):
     episode_uid: str
 
 
@@ -242,3 +251,104 @@ class GroundTruthReply(Message):
     cell_m: float
     distance_to_goal_m: NDArray   # float32 [rows, cols] geodesic field, inf = unreachable
     navigable: NDArray            # bool [rows, cols]
+
+
+# --- mapper --------------------------------------------------------------------------------
+
+
+class CompressedArray(Message):
+    """An array compressed with zlib: ``dtype`` + ``shape`` + ``data``."""
+
+    dtype: str
+    shape: list[int]
+    codec: str
+    data: bytes
+
+    @classmethod
+    def from_numpy(cls, array, level: int = 1) -> CompressedArray:
+        import zlib
+
+        wire = NDArray.from_numpy(array)
+        return cls(dtype=wire.dtype, shape=wire.shape, codec="zlib",
+                   data=zlib.compress(wire.data, level))
+
+    def to_numpy(self):
+        import zlib
+
+        if self.codec != "zlib":
+            raise ValueError(f"codec: only 'zlib' is supported, got '{self.codec}'")
+        try:
+            raw = zlib.decompress(self.data)
+        except zlib.error as exc:
+            raise ValueError(f"data: not zlib: {exc}") from None
+        return NDArray(dtype=self.dtype, shape=self.shape, data=raw).to_numpy()
+
+    def validate(self) -> None:
+        if self.codec != "zlib":
+            raise ValueError(f"codec: only 'zlib' is supported, got '{self.codec}'")
+
+
+class Frontier(Message):
+    id: int
+    centroid_xy_m: tuple[float, float]
+    viewpoint_xy_m: tuple[float, float] | None
+    size_cells: int
+    info_gain_cells: int      # IG(f): unknown cells visible from the viewpoint (Sec. 5.1)
+
+
+class ObjectInstance(Message):
+    """One 3-D object instance of O_t with its fused label (ApexNav-style accumulation)."""
+
+    id: int
+    label: str                       # the stable label: argmax of label_scores
+    label_confidence: float          # its share of the accumulated score
+    label_scores: dict[str, float]
+    n_observations: int
+    first_seen_step: int
+    last_seen_step: int
+    centroid_xyz_m: tuple[float, float, float]
+    bbox_min_xyz_m: tuple[float, float, float]
+    bbox_max_xyz_m: tuple[float, float, float]
+    footprint_xy_m: list[tuple[float, float]]
+    color_rgb: tuple[float, float, float]
+    color_name: str
+    keyframe_ids: list[int] = []
+
+
+class MapUpdate(Message):
+    """The mapper's state after integrating observation ``step`` of an episode.
+
+    ``occupancy`` is the whole grid (0 unknown, 1 free, 2 occupied), zlib-compressed;
+    ``objects`` holds the instances that changed at this step (upserts) and
+    ``removed_object_ids`` those merged away, so a receiver rebuilds O_t incrementally
+    (``full_objects`` marks an update that lists every instance, e.g. step 0).
+    """
+
+    episode_uid: str
+    step: int
+    stamp_ns: int
+    pose: Pose
+    done: bool
+    origin_xy_m: tuple[float, float]
+    cell_m: float
+    occupancy: CompressedArray
+    frontiers: list[Frontier]
+    objects: list[ObjectInstance]
+    removed_object_ids: list[int] = []
+    full_objects: bool = False
+    explored_area_m2: float = 0.0
+    keyframe_id: int | None = None
+    processing_ms: float = 0.0
+
+
+class KeyframeRequest(Message):
+    episode_uid: str
+    keyframe_id: int
+
+
+class Keyframe(Message):
+    keyframe_id: int
+    step: int
+    pose: Pose
+    rgb_jpeg: bytes
+    object_ids: list[int] = []

@@ -85,13 +85,23 @@ _SIM = [
             description="apply one action at a step number (idempotent by step)"),
     Channel("sim.metrics", "sim", "@rpc/metrics", Kind.RPC, m.MetricsRequest,
             m.EpisodeMetrics, description="metrics of a finished episode"),
+    Channel("sim.episode_info", "sim", "@rpc/episode_info", Kind.RPC, m.EpisodeInfoRequest,
+            m.EpisodeInfo, description="the task of a running episode (no ground truth)"),
     Channel("sim.ground_truth", "sim", "@rpc/ground_truth", Kind.RPC, m.GroundTruthRequest,
             m.GroundTruthReply, max_payload_bytes=1 * MiB,
             description="labelled oracle access to the goal distance field"),
 ]
 
-CHANNELS: dict[str, Channel] = {c.name: c for c in _SIM}
-SERVICES = ("sim", "planner")
+_MAPPER = [
+    Channel("mapper.update", "mapper", "update", Kind.PUB, m.MapUpdate, queue_size=8,
+            overflow=Overflow.DROP_OLDEST, max_payload_bytes=64 * MiB,
+            description="occupancy, frontiers with IG, object upserts; one per step"),
+    Channel("mapper.keyframe", "mapper", "@rpc/keyframe", Kind.RPC, m.KeyframeRequest,
+            m.Keyframe, description="a stored keyframe (RGB JPEG + pose) by id"),
+]
+
+CHANNELS: dict[str, Channel] = {c.name: c for c in _SIM + _MAPPER}
+SERVICES = ("sim", "mapper", "planner")
 for _service in SERVICES:
     CHANNELS[f"{_service}.info"] = info_channel(_service)
 

@@ -1,31 +1,47 @@
-"""The planner service shell: one decision per observation, in lockstep with the sim.
+"""The planner service shell: one decision per step, in lockstep with the sim.
 
-For each ``sim/observation`` of a running episode the agent picks an action and the
-planner calls ``sim/@rpc/step`` with that observation's step number. Agents are chosen
-by configuration (``agent: oracle`` for now).
+- ``agent: oracle`` acts on every ``sim/observation`` with the ground-truth distance
+  field (``sim/@rpc/ground_truth``): the labelled upper bound.
+- ``agent: fbe`` acts on every ``mapper/update`` (the map of step t) and never reads
+  ground truth; the target comes from ``sim/@rpc/episode_info``.
+
+Either way it answers with ``sim/@rpc/step {step: t, action}``.
 """
 
 from __future__ import annotations
 
 import logging
 
-from hsgnav.contracts.messages import Action, GroundTruthRequest, Observation, StepRequest
+from hsgnav.contracts.messages import (
+    Action,
+    EpisodeInfoRequest,
+    GroundTruthRequest,
+    MapUpdate,
+    Observation,
+    StepRequest,
+)
 from hsgnav.contracts.registry import channel
 from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.motion import Pose2D
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError
 from hsgnav.runtime.service import Service, service_main
-from services.planner.oracle import OracleAgent, OracleSettings
+from services.planner.fbe import FbeSettings, FrontierAgent
+from services.planner.map_state import MapState
+from services.planner.oracle import OracleAgent
 
 log = logging.getLogger(__name__)
 
-AGENTS = ("oracle",)
+AGENTS = ("oracle", "fbe")
 
 
 class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
+    """Keys of the planner service (``HSGNAV_PLANNER__<KEY>`` in the environment)."""
+
     agent: str = "oracle"
     rpc_timeout_s: float = 10.0
+    approach_distance_m: float = 0.7
+    min_target_score: float = 1.0
 
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
@@ -33,55 +49,83 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
 
 
 class PlannerService(Service[PlannerConfig]):
-    """Chooses actions from observations (lockstep)."""
+    """Chooses actions (lockstep)."""
 
     name = "planner"
 
     def __init__(self, config: PlannerConfig) -> None:
         super().__init__(config)
         self._episode_uid: str | None = None
-        self._agent: OracleAgent | None = None
         self._last_step = -1
+        self._oracle: OracleAgent | None = None
+        self._fbe: FrontierAgent | None = None
+        self._map: MapState | None = None
 
     async def start(self, node: Node) -> None:
         await super().start(node)
-        self._observations = node.subscribe(channel("sim.observation"))
+        if self.config.agent == "oracle":
+            self._inputs = node.subscribe(channel("sim.observation"))
+        else:
+            self._inputs = node.subscribe(channel("mapper.update"))
 
     async def run(self) -> None:
-        async for obs in self._observations:
+        async for message in self._inputs:
             try:
-                await self._decide(obs)
+                await self._on_input(message)
             except RpcError as exc:
                 self.node.count("planner.rpc_errors")
-                log.warning("episode %s step %d: %s", obs.episode_uid, obs.step, exc)
+                log.warning("episode %s step %d: %s", message.episode_uid, message.step, exc)
 
-    async def _oracle_for(self, uid: str) -> OracleAgent:
-        gt = await self.node.request(channel("sim.ground_truth"),
-                                     GroundTruthRequest(episode_uid=uid),
-                                     self.config.rpc_timeout_s)
-        navigable = gt.navigable.to_numpy()
-        grid = NavGrid(origin_xy=tuple(gt.origin_xy_m), cell_m=gt.cell_m,
-                       obstacle=~navigable, navigable=navigable, agent_radius_m=0.0)
-        return OracleAgent(grid, gt.distance_to_goal_m.to_numpy(), OracleSettings())
+    def _is_new_step(self, uid: str, step: int) -> bool | None:
+        """None for a repeat of a decided step, True for a new episode, False otherwise."""
+        if uid != self._episode_uid:
+            return True
+        if step <= self._last_step:
+            self.node.count("planner.repeated_inputs")
+            return None
+        return False
 
-    async def _decide(self, obs: Observation) -> None:
-        if obs.done:
+    async def _on_input(self, message: Observation | MapUpdate) -> None:
+        if message.done:
             return
-        if obs.episode_uid != self._episode_uid:
-            self._agent = await self._oracle_for(obs.episode_uid)
-            self._episode_uid = obs.episode_uid
-            self._last_step = -1
-        if obs.step <= self._last_step:  # a repeated frame: that step is decided already
-            self.node.count("planner.repeated_observations")
+        new = self._is_new_step(message.episode_uid, message.step)
+        if new is None:
             return
-        self._last_step = obs.step
-        assert self._agent is not None
-        action = self._agent.act(Pose2D(obs.pose.x_m, obs.pose.y_m, obs.pose.yaw_rad))
+        if new:
+            await self._start_episode(message.episode_uid)
+        self._last_step = message.step
+        if isinstance(message, Observation):
+            action, reason = self._oracle.act(
+                Pose2D(message.pose.x_m, message.pose.y_m, message.pose.yaw_rad)), "oracle"
+        else:
+            self._map.apply(message)
+            decision = self._fbe.act(self._map)
+            action, reason = decision.action, decision.reason
+        self.node.count(f"planner.reason.{reason}")
         await self.node.request(channel("sim.step"),
-                                StepRequest(episode_uid=obs.episode_uid, step=obs.step,
+                                StepRequest(episode_uid=message.episode_uid, step=message.step,
                                             action=Action(action)),
                                 self.config.rpc_timeout_s)
-        self.node.count("planner.actions")
+
+    async def _start_episode(self, uid: str) -> None:
+        timeout = self.config.rpc_timeout_s
+        if self.config.agent == "oracle":
+            gt = await self.node.request(channel("sim.ground_truth"),
+                                         GroundTruthRequest(episode_uid=uid), timeout)
+            navigable = gt.navigable.to_numpy()
+            # The field's navigable mask is already inflated by the agent radius.
+            grid = NavGrid(origin_xy=tuple(gt.origin_xy_m), cell_m=gt.cell_m,
+                           obstacle=~navigable, navigable=navigable, agent_radius_m=0.0)
+            self._oracle = OracleAgent(grid, gt.distance_to_goal_m.to_numpy())
+        else:
+            info = await self.node.request(channel("sim.episode_info"),
+                                           EpisodeInfoRequest(episode_uid=uid), timeout)
+            self._fbe = FrontierAgent(info.object_category, FbeSettings(
+                approach_distance_m=self.config.approach_distance_m,
+                min_target_score=self.config.min_target_score))
+            self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
+        self._episode_uid = uid
+        self._last_step = -1
 
 
 def main(argv=None) -> int:

@@ -86,6 +86,7 @@ class EpisodeState:
     collisions: int = 0
     last_collided: bool = False
     reason: str = ""
+    trajectory_xy_m: list[tuple[float, float]] = field(default_factory=list)
     # step number -> the reply given for it, so a repeated request gets the same answer
     replies: dict[int, tuple[Action, StepReply]] = field(default_factory=dict)
 
@@ -156,7 +157,8 @@ class SimCore:
         uid = f"{spec.episode_id}.{self._resets}"
         self.episode = EpisodeState(uid=uid, spec=spec, assets=assets, max_steps=max_steps,
                                     pose=Pose2D(x, y, spec.start_yaw_rad),
-                                    goal_field=goal_field, d0_m=d0)
+                                    goal_field=goal_field, d0_m=d0,
+                                    trajectory_xy_m=[(x, y)])
         return self.episode_info(), pose_msg(self.episode.pose)
 
     def episode_info(self) -> EpisodeInfo:
@@ -201,6 +203,8 @@ class SimCore:
         ep.collisions += int(collided)
         ep.last_collided = collided
         ep.pose = new_pose
+        if (new_pose.x, new_pose.y) != ep.trajectory_xy_m[-1]:
+            ep.trajectory_xy_m.append((new_pose.x, new_pose.y))
         ep.step += 1
         if action is Action.STOP:
             ep.done, ep.stop_called, ep.reason = True, True, "stop"
@@ -225,7 +229,8 @@ class SimCore:
             episode_uid=uid, episode_id=ep.spec.episode_id, scene_id=ep.spec.scene_id,
             object_category=ep.spec.object_category, stop_called=ep.stop_called,
             d0_m=ep.d0_m, dtg_m=dtg, path_length_m=ep.path_length_m, steps=ep.step,
-            collisions=ep.collisions, success_distance_m=self.settings.success_distance_m)
+            collisions=ep.collisions, success_distance_m=self.settings.success_distance_m,
+            trajectory_xy_m=ep.trajectory_xy_m)
 
 
 def camera_info(camera: CameraProfile) -> CameraInfo:

@@ -16,6 +16,9 @@ import numpy as np
 
 from hsgnav.contracts.arrays import NDArray
 from hsgnav.contracts.messages import (
+    CameraInfo,
+    EpisodeInfo,
+    EpisodeInfoRequest,
     EpisodeMetrics,
     EpisodeStatus,
     ErrorCode,
@@ -35,7 +38,7 @@ from hsgnav.runtime.node import Node, ServiceFault
 from hsgnav.runtime.service import Service
 from hsgnav.scene.model import Scene, load_scene
 from services.sim.camera import CameraProfile
-from services.sim.core import SimCore, SimFault, SimSettings, pose_msg
+from services.sim.core import SimCore, SimFault, SimSettings, camera_info, pose_msg
 from services.sim.world import Frame, RenderSettings, SimWorld
 
 log = logging.getLogger(__name__)
@@ -72,15 +75,23 @@ def scene_path(scenes_dir: str | Path, scene_id: str) -> Path:
                    "episode.scene_id")
 
 
-def frame_to_observation(uid: str, step: int, frame: Frame, pose, collided: bool,
-                         done: bool) -> Observation:
-    if frame.instance_id.max(initial=0) > np.iinfo(np.uint16).max:
+def visible_categories(instance_id: np.ndarray, scene: Scene) -> dict[int, str]:
+    """The simulated semantic sensor: category of every instance id in the frame."""
+    counts = np.bincount(instance_id.ravel(), minlength=len(scene.objects) + 1)
+    return {int(k): scene.objects[k - 1].category for k in np.flatnonzero(counts[1:]) + 1}
+
+
+def frame_to_observation(uid: str, step: int, frame: Frame, scene: Scene, pose,
+                         camera: CameraInfo, collided: bool, done: bool) -> Observation:
+    if len(scene.objects) > np.iinfo(np.uint16).max:
         raise ValueError("more objects than uint16 instance ids can carry")
+    instance_id = frame.instance_id.astype(np.uint16)
     return Observation(episode_uid=uid, step=step, stamp_ns=time.time_ns(), pose=pose,
                        rgb=NDArray.from_numpy(frame.rgb),
                        depth_m=NDArray.from_numpy(frame.depth_m.astype(np.float32, copy=False)),
-                       instance_id=NDArray.from_numpy(frame.instance_id.astype(np.uint16)),
-                       collided=collided, done=done)
+                       instance_id=NDArray.from_numpy(instance_id),
+                       collided=collided, done=done, camera=camera,
+                       instance_categories=visible_categories(instance_id, scene))
 
 
 class SimService(Service[SimConfig]):
@@ -97,6 +108,7 @@ class SimService(Service[SimConfig]):
         self.core = SimCore(self._load_scene, camera,
                             SimSettings(scene_cache_size=config.scene_cache_size),
                             make_world=lambda scene, cam: SimWorld(scene, cam, render))
+        self._camera_info = camera_info(camera)
         self._lock = asyncio.Lock()
 
     def _load_scene(self, scene_id: str) -> Scene:
@@ -118,6 +130,7 @@ class SimService(Service[SimConfig]):
         node.serve(channel("sim.reset"), self._guard(self.reset))
         node.serve(channel("sim.step"), self._guard(self.step))
         node.serve(channel("sim.metrics"), self._guard(self.metrics))
+        node.serve(channel("sim.episode_info"), self._guard(self.episode_info))
         node.serve(channel("sim.ground_truth"), self._guard(self.ground_truth))
 
     async def stop(self) -> None:
@@ -137,7 +150,8 @@ class SimService(Service[SimConfig]):
         ep = self.core.episode
         assert ep is not None
         frame = await asyncio.to_thread(self.core.render)
-        obs = frame_to_observation(ep.uid, step, frame, pose_msg(ep.pose), collided, done)
+        obs = frame_to_observation(ep.uid, step, frame, ep.assets.scene, pose_msg(ep.pose),
+                                   self._camera_info, collided, done)
         await self._obs_pub.put(obs)
 
     async def reset(self, request: ResetRequest) -> ResetReply:
@@ -162,6 +176,10 @@ class SimService(Service[SimConfig]):
                                                      step=reply.step, done=True,
                                                      reason=ep.reason))
         return reply
+
+    async def episode_info(self, request: EpisodeInfoRequest) -> EpisodeInfo:
+        self.core.current(request.episode_uid)
+        return self.core.episode_info()
 
     async def metrics(self, request: MetricsRequest) -> EpisodeMetrics:
         return self.core.metrics(request.episode_uid)

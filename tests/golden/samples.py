@@ -1,7 +1,9 @@
 """The messages behind the golden msgpack files (one per wire type).
 
-``python -m tests.golden.samples`` rewrites the ``*.msgpack`` files; do that only for a
-deliberate, additive change of contract ``@v1`` and say so in the commit.
+``python -m tests.golden.samples`` writes a ``*.msgpack`` file for every sample whose
+encoding changed; the previous file moves to ``history/{name}.{n}.msgpack`` and must keep
+decoding (an additive change within ``@v1``). Do it only for a deliberate change of the
+contract and say so in the commit.
 """
 
 from __future__ import annotations
@@ -37,6 +39,27 @@ def _frame_arrays() -> dict[str, NDArray]:
             "instance_id": NDArray.from_numpy(inst)}
 
 
+OBJECT = m.ObjectInstance(
+    id=3, label="chair", label_confidence=0.8, label_scores={"chair": 2.4, "stool": 0.6},
+    n_observations=4, first_seen_step=2, last_seen_step=9, centroid_xyz_m=(1.0, 2.0, 0.45),
+    bbox_min_xyz_m=(0.7, 1.7, 0.0), bbox_max_xyz_m=(1.3, 2.3, 0.9),
+    footprint_xy_m=[(0.7, 1.7), (1.3, 1.7), (1.3, 2.3)], color_rgb=(0.5, 0.3, 0.1),
+    color_name="brown", keyframe_ids=[1, 2])
+
+
+def _map_update() -> m.MapUpdate:
+    grid = np.array([[0, 1, 1], [1, 2, 0]], dtype=np.uint8)
+    return m.MapUpdate(
+        episode_uid="e0.1", step=9, stamp_ns=5, pose=POSE, done=False, origin_xy_m=(-1.0, -2.0),
+        cell_m=0.05, occupancy=m.CompressedArray.from_numpy(grid),
+        frontiers=[m.Frontier(id=1, centroid_xy_m=(1.0, 1.0), viewpoint_xy_m=(0.5, 0.5),
+                              size_cells=12, info_gain_cells=300),
+                   m.Frontier(id=2, centroid_xy_m=(2.0, 1.0), viewpoint_xy_m=None,
+                              size_cells=6, info_gain_cells=0)],
+        objects=[OBJECT], removed_object_ids=[7], full_objects=False, explored_area_m2=12.5,
+        keyframe_id=2, processing_ms=11.5)
+
+
 SAMPLES: dict[str, m.Message] = {
     "error_reply": m.ErrorReply(code=m.ErrorCode.BAD_REQUEST, message="invalid StepRequest",
                                 field="action", key="hsgnav/@v1/r/sim/@rpc/step"),
@@ -54,13 +77,25 @@ SAMPLES: dict[str, m.Message] = {
     "step_reply": m.StepReply(episode_uid="e0.1", step=4, pose=POSE, collided=False,
                               done=False, replayed=False),
     "observation": m.Observation(episode_uid="e0.1", step=4, stamp_ns=123456789, pose=POSE,
-                                 collided=True, done=False, **_frame_arrays()),
+                                 collided=True, done=False, camera=CAMERA,
+                                 instance_categories={1: "chair", 2: "bed", 3: "plant"},
+                                 **_frame_arrays()),
+    "episode_info_request": m.EpisodeInfoRequest(episode_uid="e0.1"),
+    "compressed_array": m.CompressedArray.from_numpy(np.arange(6, dtype=np.int16)),
+    "frontier": m.Frontier(id=1, centroid_xy_m=(1.0, 1.0), viewpoint_xy_m=(0.5, 0.5),
+                           size_cells=12, info_gain_cells=300),
+    "object_instance": OBJECT,
+    "map_update": _map_update(),
+    "keyframe_request": m.KeyframeRequest(episode_uid="e0.1", keyframe_id=2),
+    "keyframe": m.Keyframe(keyframe_id=2, step=9, pose=POSE, rgb_jpeg=b"\xff\xd8\xff\xd9",
+                           object_ids=[3]),
     "episode_status": m.EpisodeStatus(episode_uid="e0.1", episode_id="e0", step=21,
                                       done=True, reason="stop"),
     "episode_metrics": m.EpisodeMetrics(
         episode_uid="e0.1", episode_id="e0", scene_id="two_rooms", object_category="bed",
         success=True, success_0_2m=True, spl=0.95, spl_0_2m=0.95, soft_spl=0.9, dtg_m=0.05,
-        d0_m=4.5, path_length_m=4.75, steps=21, collisions=0, stop_called=True),
+        d0_m=4.5, path_length_m=4.75, steps=21, collisions=0, stop_called=True,
+        trajectory_xy_m=[(1.5, 1.5), (1.75, 1.5)]),
     "metrics_request": m.MetricsRequest(episode_uid="e0.1"),
     "ground_truth_request": m.GroundTruthRequest(episode_uid="e0.1"),
     "ground_truth_reply": m.GroundTruthReply(
@@ -70,9 +105,20 @@ SAMPLES: dict[str, m.Message] = {
 }
 
 
+HISTORY = HERE / "history"
+
+
 def main() -> None:
     for name, message in SAMPLES.items():
-        (HERE / f"{name}.msgpack").write_bytes(encode(message))
+        path = HERE / f"{name}.msgpack"
+        data = encode(message)
+        if path.is_file():
+            if path.read_bytes() == data:
+                continue
+            HISTORY.mkdir(exist_ok=True)
+            n = len(list(HISTORY.glob(f"{name}.*.msgpack")))
+            path.rename(HISTORY / f"{name}.{n}.msgpack")
+        path.write_bytes(data)
         print(f"wrote {name}.msgpack")
 
 

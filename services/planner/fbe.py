@@ -1,0 +1,182 @@
+"""Frontier-based exploration (Yamauchi's nearest frontier) with target approach.
+
+The greedy baseline of the paper's Sec. 4.2 / 5.4: explore the nearest frontier (by
+geodesic distance on M_t) until an object whose stable label is the target is known, then
+go to the nearest navigable point near it and stop. Paths are FMM distance fields on the
+occupancy map inflated by the agent radius, followed with the discrete actions
+(``local_planner.FieldFollower``). It never reads ground truth: only ``MapUpdate``s.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+
+from hsgnav.contracts.messages import ObjectInstance
+from hsgnav.nav.geodesic import distance_field
+from hsgnav.nav.motion import Pose2D
+from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
+from services.planner.map_state import MapState
+
+
+@dataclass(frozen=True)
+class FbeSettings:
+    motion: MotionSettings = MotionSettings()
+    approach_distance_m: float = 0.7   # goal: navigable cells this close to the target's
+    #                                    footprint (the sim's view points reach 1.0 m)
+    min_target_score: float = 1.0      # accumulated detector score of the stable label
+    min_target_confidence: float = 0.5
+    viewpoint_goal_m: float = 0.15     # a frontier's viewpoint counts as reached within this
+    initial_spin_steps: int = 12       # look around first (12 × 30° = one revolution)
+    max_blocked_moves: int = 3
+
+
+@dataclass
+class Decision:
+    action: str
+    reason: str      # explore | approach | look | spin | recover | done | stop_at_target
+
+
+@dataclass
+class _Memory:
+    frontier_id: int | None = None
+    looked_at: set[int] = field(default_factory=set)
+    unreachable: set[int] = field(default_factory=set)
+    plan: deque[str] = field(default_factory=deque)
+    last_pose: Pose2D | None = None
+    last_action: str = ""
+    blocked_moves: int = 0
+
+
+class FrontierAgent:
+    """One episode of nearest-frontier exploration for ``target_category``."""
+
+    def __init__(self, target_category: str, settings: FbeSettings | None = None) -> None:
+        self.target = target_category
+        self.s = settings or FbeSettings()
+        self.m = _Memory()
+
+    # --- targets ---------------------------------------------------------------------
+    def target_objects(self, state: MapState) -> list[ObjectInstance]:
+        """Instances whose stable label is the target, strongly enough (ApexNav-style)."""
+        return [o for o in state.objects.values()
+                if o.label == self.target
+                and o.label_scores.get(o.label, 0.0) >= self.s.min_target_score
+                and o.label_confidence >= self.s.min_target_confidence]
+
+    def _approach_mask(self, state: MapState, objects: list[ObjectInstance]) -> np.ndarray:
+        assert state.grid is not None
+        mask = np.zeros(state.grid.shape, dtype=bool)
+        for obj in objects:
+            mask |= state.footprint_mask(obj)
+        dist_m = ndimage.distance_transform_edt(~mask) * state.grid.cell_m
+        return state.grid.navigable & (dist_m <= self.s.approach_distance_m)
+
+    # --- the decision ----------------------------------------------------------------
+    def act(self, state: MapState) -> Decision:
+        assert state.grid is not None and state.pose is not None
+        self._note_collision(state)
+        decision = self._decide(state)
+        self.m.last_pose, self.m.last_action = state.pose, decision.action
+        return decision
+
+    def _note_collision(self, state: MapState) -> None:
+        pose, last = state.pose, self.m.last_pose
+        if self.m.last_action != "move_forward" or last is None:
+            return
+        if math.hypot(pose.x - last.x, pose.y - last.y) < 0.05:
+            step = self.s.motion.forward_step_m
+            state.add_blocked(pose.x + step * math.cos(pose.yaw_rad),
+                              pose.y + step * math.sin(pose.yaw_rad))
+            self.m.blocked_moves += 1
+            self.m.plan.clear()
+        else:
+            self.m.blocked_moves = 0
+
+    def _decide(self, state: MapState) -> Decision:
+        if state.step < self.s.initial_spin_steps:
+            return Decision("turn_left", "spin")
+        if self.m.blocked_moves >= self.s.max_blocked_moves:
+            self.m.blocked_moves = 0
+            self.m.plan = deque(["turn_left"] * 3)  # face away from what keeps blocking us
+        if self.m.plan:
+            return Decision(self.m.plan.popleft(), "recover")
+        targets = self.target_objects(state)
+        if targets:
+            decision = self._approach(state, targets)
+            if decision is not None:
+                return decision
+        return self._explore(state)
+
+    def _follow(self, state: MapState, goal: np.ndarray) -> str | None:
+        field_m = distance_field(state.grid, goal)
+        plan = FieldFollower(state.grid, field_m, self.s.motion).plan(state.pose)
+        return plan[0] if plan else None
+
+    def _approach(self, state: MapState, targets: list[ObjectInstance]) -> Decision | None:
+        goal = self._approach_mask(state, targets)
+        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
+        if state.grid.in_bounds(row, col) and goal[row, col]:
+            return Decision("stop", "stop_at_target")
+        action = self._follow(state, goal) if goal.any() else None
+        return Decision(action, "approach") if action else None
+
+    def _explore(self, state: MapState) -> Decision:
+        frontier = self._current_frontier(state)
+        while frontier is not None:
+            vx, vy = frontier.viewpoint_xy_m
+            if math.hypot(state.pose.x - vx, state.pose.y - vy) <= self.s.viewpoint_goal_m + 0.1:
+                turn = turn_towards(state.pose, frontier.centroid_xy_m,
+                                    self.s.motion.turn_angle_deg)
+                if turn is not None:
+                    return Decision(turn, "look")
+                self.m.looked_at.add(frontier.id)
+            else:
+                action = self._follow(state, self._viewpoint_mask(state, (vx, vy)))
+                if action is not None:
+                    return Decision(action, "explore")
+                self.m.unreachable.add(frontier.id)
+            self.m.frontier_id = None
+            frontier = self._current_frontier(state)
+        return Decision("stop", "done")
+
+    def _viewpoint_mask(self, state: MapState, xy: tuple[float, float]) -> np.ndarray:
+        xs, ys = state.grid.cell_centres()
+        near = (xs - xy[0]) ** 2 + (ys - xy[1]) ** 2 <= self.s.viewpoint_goal_m ** 2
+        return near & state.grid.navigable
+
+    def _current_frontier(self, state: MapState):
+        candidates = [f for f in state.frontiers if f.viewpoint_xy_m is not None
+                      and f.id not in self.m.looked_at and f.id not in self.m.unreachable]
+        for f in candidates:
+            if f.id == self.m.frontier_id:
+                return f
+        if not candidates:
+            return None
+        # Yamauchi: the nearest frontier by geodesic distance from the agent.
+        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
+        start = np.zeros(state.grid.shape, dtype=bool)
+        if state.grid.in_bounds(row, col):
+            start[row, col] = True
+        from_agent = distance_field(state.grid, start | self._near_agent(state))
+        best, best_d = None, math.inf
+        for f in candidates:
+            r, c = state.grid.world_to_cell(*f.viewpoint_xy_m)
+            d = from_agent[r, c] if state.grid.in_bounds(r, c) else math.inf
+            if d < best_d:
+                best, best_d = f, d
+        if best is None:
+            return None
+        self.m.frontier_id = best.id
+        return best
+
+    def _near_agent(self, state: MapState, radius_m: float = 0.3) -> np.ndarray:
+        """Navigable cells near the agent: its own cell may be inside the inflation of an
+        obstacle the mapper saw more conservatively than the sim's geometry."""
+        xs, ys = state.grid.cell_centres()
+        near = (xs - state.pose.x) ** 2 + (ys - state.pose.y) ** 2 <= radius_m ** 2
+        return near & state.grid.navigable

@@ -1,0 +1,82 @@
+"""Local planner: follow a geodesic distance field with the habitat discrete actions.
+
+Given a navigability grid and a distance field to a goal (FMM, ``hsgnav.nav.geodesic``),
+the follower searches all sequences "k turns, forward, j turns, forward" (two forward
+moves of look-ahead) with the same motion model the sim uses
+(``hsgnav.nav.motion.apply_action``) and returns the actions up to the first forward move
+of the sequence that ends lowest on the field. Two moves of look-ahead get round door
+jambs where a single greedy move would stall. It is the path → discrete actions step of
+the paper's local planner (Sec. 5.4), shared by the oracle and the map-based agents.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hsgnav.nav.geodesic import geodesic_distance_xy
+from hsgnav.nav.grid import NavGrid
+from hsgnav.nav.motion import Pose2D, apply_action
+
+
+@dataclass(frozen=True)
+class MotionSettings:
+    forward_step_m: float = 0.25
+    turn_angle_deg: float = 30.0
+
+
+class FieldFollower:
+    """Chooses the next actions that descend ``field`` on ``grid``."""
+
+    def __init__(self, grid: NavGrid, field: np.ndarray,
+                 motion: MotionSettings | None = None) -> None:
+        self.grid = grid
+        self.field = field
+        self.motion = motion or MotionSettings()
+        self._turn_rad = math.radians(self.motion.turn_angle_deg)
+        half = round(360.0 / self.motion.turn_angle_deg) // 2
+        self._turn_options = list(range(-half + 1, half + 1))
+
+    def value(self, pose: Pose2D) -> float:
+        return geodesic_distance_xy(self.grid, self.field, pose.x, pose.y)
+
+    def _apply(self, pose: Pose2D, action: str) -> Pose2D:
+        return apply_action(self.grid, pose, action, forward_m=self.motion.forward_step_m,
+                            turn_rad=self._turn_rad)[0]
+
+    def _turned(self, pose: Pose2D, k: int) -> tuple[Pose2D, list[str]]:
+        """Pose and actions after ``k`` turns (k < 0: right)."""
+        action = "turn_left" if k >= 0 else "turn_right"
+        for _ in range(abs(k)):
+            pose = self._apply(pose, action)
+        return pose, [action] * abs(k)
+
+    def plan(self, pose: Pose2D) -> list[str] | None:
+        """Turns + one forward move, or None when no sequence gets lower on the field."""
+        best: tuple[float, int, list[str]] | None = None
+        for k in self._turn_options:
+            turned, turns = self._turned(pose, k)
+            first = self._apply(turned, "move_forward")
+            if (first.x, first.y) == (pose.x, pose.y):
+                continue  # blocked straight away
+            value = self.value(first)
+            for j in self._turn_options:
+                second = self._apply(self._turned(first, j)[0], "move_forward")
+                value = min(value, self.value(second))
+            if best is None or (value, abs(k)) < best[:2]:
+                best = (value, abs(k), turns + ["move_forward"])
+        if best is None or not math.isfinite(best[0]) or best[0] >= self.value(pose):
+            return None
+        return best[2]
+
+
+def turn_towards(pose: Pose2D, target_xy: tuple[float, float],
+                 turn_angle_deg: float = 30.0) -> str | None:
+    """The turn that faces ``target_xy`` better, or None when within half a turn."""
+    bearing = math.atan2(target_xy[1] - pose.y, target_xy[0] - pose.x)
+    error = math.remainder(bearing - pose.yaw_rad, 2 * math.pi)
+    if abs(error) <= math.radians(turn_angle_deg) / 2:
+        return None
+    return "turn_left" if error > 0 else "turn_right"

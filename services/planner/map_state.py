@@ -1,0 +1,73 @@
+"""The planner's view of M_t and O_t: the folded ``MapUpdate``s (``hsgnav.map_view``)
+plus what planning needs on top: the navigability grid for the agent's radius and the
+collision points the depth camera did not show."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from hsgnav.contracts.messages import Frontier, MapUpdate, ObjectInstance
+from hsgnav.map_view import MapSnapshot
+from hsgnav.nav.grid import NavGrid
+from hsgnav.nav.motion import Pose2D
+from hsgnav.nav.occupancy import OCCUPIED, navgrid_from_occupancy
+
+
+@dataclass
+class MapState:
+    episode_uid: str
+    agent_radius_m: float = 0.18
+    step: int = -1
+    pose: Pose2D | None = None
+    grid: NavGrid | None = None
+    states: np.ndarray | None = None
+    frontiers: list[Frontier] = field(default_factory=list)
+    blocked_xy: list[tuple[float, float]] = field(default_factory=list)
+    snapshot: MapSnapshot | None = None
+
+    @property
+    def objects(self) -> dict[int, ObjectInstance]:
+        return self.snapshot.objects if self.snapshot else {}
+
+    def apply(self, update: MapUpdate) -> None:
+        """Fold one update in (updates of one episode, in step order)."""
+        if self.snapshot is None:
+            self.snapshot = MapSnapshot(self.episode_uid)
+        self.snapshot.apply(update)
+        self.step = update.step
+        self.pose = Pose2D(update.pose.x_m, update.pose.y_m, update.pose.yaw_rad)
+        self.frontiers = list(update.frontiers)
+        states = update.occupancy.to_numpy().copy()
+        self._mark_blocked(states, update.origin_xy_m, update.cell_m)
+        self.states = states
+        self.grid = navgrid_from_occupancy(states, update.origin_xy_m, update.cell_m,
+                                           self.agent_radius_m)
+
+    def add_blocked(self, x_m: float, y_m: float) -> None:
+        """Remember a collision point the depth camera did not show (e.g. a thin leg)."""
+        self.blocked_xy.append((x_m, y_m))
+
+    def _mark_blocked(self, states: np.ndarray, origin_xy, cell_m: float) -> None:
+        for x, y in self.blocked_xy:
+            row = int((y - origin_xy[1]) // cell_m)
+            col = int((x - origin_xy[0]) // cell_m)
+            if 0 <= row < states.shape[0] and 0 <= col < states.shape[1]:
+                cv2.circle(states, (col, row), 1, OCCUPIED, -1)
+
+    def footprint_mask(self, obj: ObjectInstance) -> np.ndarray:
+        """The object's floor footprint rasterised on the current grid."""
+        assert self.grid is not None
+        mask = np.zeros(self.grid.shape, dtype=np.uint8)
+        pts = np.asarray(obj.footprint_xy_m or [obj.centroid_xyz_m[:2]], dtype=np.float64)
+        cols = (pts[:, 0] - self.grid.origin_xy[0]) / self.grid.cell_m
+        rows = (pts[:, 1] - self.grid.origin_xy[1]) / self.grid.cell_m
+        poly = np.stack([cols, rows], axis=1).round().astype(np.int32)
+        if len(poly) >= 3:
+            cv2.fillPoly(mask, [poly], 1)
+        for c, r in poly:
+            if 0 <= r < mask.shape[0] and 0 <= c < mask.shape[1]:
+                mask[r, c] = 1
+        return mask.astype(bool)
