@@ -1,5 +1,5 @@
 # hsgnav: one Zenoh router plus one container per service, all from one image.
-#   docker compose up --build            # router, sim, planner (oracle), runner (demo)
+#   docker compose up --build   # router, sim, mapper, planner (fbe), runner (demo episodes)
 # Without a container engine, `hsgnav launch` / `hsgnav demo` run these same commands as
 # local processes (see hsgnav/launcher.py); tests parse this file and do exactly that.
 name: hsgnav
@@ -29,19 +29,27 @@ services:
     volumes: ["./data:/data"]
     depends_on: [router]
 
+  mapper:
+    image: hsgnav:0.1.0
+    command: ["hsgnav", "mapper"]
+    environment:
+      <<: *hsgnav-env
+      HSGNAV_MAPPER__DETECTOR: noisy
+    depends_on: [router, sim]
+
   planner:
     image: hsgnav:0.1.0
     command: ["hsgnav", "planner"]
     environment:
       <<: *hsgnav-env
-      HSGNAV_PLANNER__AGENT: oracle
-    depends_on: [router, sim]
+      HSGNAV_PLANNER__AGENT: fbe
+    depends_on: [router, sim, mapper]
 
   runner:
     image: hsgnav:0.1.0
     # Generates the demo houses and episodes into /data if missing, then runs them.
-    command: ["hsgnav", "run", "--data", "/data", "--prepare-demo"]
+    command: ["hsgnav", "run", "--data", "/data", "--prepare-demo", "--agent", "fbe"]
     environment:
       <<: *hsgnav-env
     volumes: ["./data:/data"]
-    depends_on: [router, sim, planner]
+    depends_on: [router, sim, mapper, planner]

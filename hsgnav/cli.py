@@ -6,7 +6,7 @@
     hsgnav eval --episodes F --scenes D  run a set through the services, write tables
     hsgnav run --data D                  the runner alone, against running services
     hsgnav launch [SERVICE ...]          the compose services as local processes
-    hsgnav sim | planner                 one service (also: python -m services.sim)
+    hsgnav sim | mapper | planner        one service (also: python -m services.sim)
     hsgnav router                        a Zenoh router for local runs
     hsgnav info                          @rpc/info of every live service
 """
@@ -106,9 +106,13 @@ def prepare_demo(data_dir: Path, *, houses: int = DEMO_HOUSES,
 
 # --- running episodes ---------------------------------------------------------------------
 
+AGENT_SERVICES = {"oracle": ["sim", "planner"], "fbe": ["sim", "mapper", "planner"]}
+
+
 async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps: int,
                         zenoh_env: dict[str, str] | None, progress: bool,
-                        wait_s: float = 120.0):
+                        wait_s: float = 120.0, label: str | None = None,
+                        scenes_dir: Path | None = None):
     import os
 
     from tqdm import tqdm
@@ -120,6 +124,7 @@ async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps
         stream_header,
         stream_line,
         summary_rows,
+        write_pictures,
         write_results,
     )
     from hsgnav.runner import Runner, wait_for_services
@@ -128,8 +133,8 @@ async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps
     config = load_config(ServiceConfig, "runner", environ={**os.environ, **(zenoh_env or {})})
     node = await Node.open(config.zenoh, config.robot)
     try:
-        await wait_for_services(node, ["sim", "planner"], wait_s)
-        runner = Runner(node, max_steps=max_steps)
+        await wait_for_services(node, AGENT_SERVICES[agent], wait_s)
+        runner = Runner(node, max_steps=max_steps, collect_maps="mapper" in AGENT_SERVICES[agent])
         bar = tqdm(total=len(episodes), disable=not progress, unit="ep", file=sys.stderr)
         bar.write(stream_header(), file=sys.stdout)
 
@@ -141,29 +146,35 @@ async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps
         bar.close()
     finally:
         await node.close()
+    label = label or agent
     if out_dir is not None:
-        summary = write_results(out_dir, agent, results)
+        summary = write_results(out_dir, label, results)
+        if scenes_dir is not None:
+            write_pictures(out_dir, results, scenes_dir)
     else:
         from hsgnav.metrics import summarize
         summary = summarize([r.metrics for r in results if r.metrics is not None])
     print()
-    print(markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)))
+    print(markdown_table(SUMMARY_HEADER, summary_rows(label, summary)))
     return results
 
 
 def run_with_services(episodes, *, data_dir: Path, scenes_dir: Path, agent: str,
-                      out_dir: Path | None, max_steps: int, progress: bool) -> int:
-    """Launch router, sim and planner from compose.yaml locally, run, stop them."""
+                      out_dir: Path | None, max_steps: int, progress: bool,
+                      detector: str = "noisy") -> int:
+    """Launch the router and the agent's services from compose.yaml locally, run, stop."""
     from hsgnav.launcher import LocalLauncher
 
     extra = {"HSGNAV_SIM__SCENES_DIR": str(scenes_dir.resolve()),
-             "HSGNAV_PLANNER__AGENT": agent}
+             "HSGNAV_PLANNER__AGENT": agent, "HSGNAV_MAPPER__DETECTOR": detector}
+    label = agent if agent == "oracle" else f"{agent} ({detector})"
     start = time.monotonic()
-    with LocalLauncher(["router", "sim", "planner"], data_dir=data_dir,
+    with LocalLauncher(["router", *AGENT_SERVICES[agent]], data_dir=data_dir,
                        extra_env=extra) as launcher:
         results = asyncio.run(_run_episodes(
             episodes, agent=agent, out_dir=out_dir, max_steps=max_steps,
-            zenoh_env=launcher.client_env(), progress=progress))
+            zenoh_env=launcher.client_env(), progress=progress, label=label,
+            scenes_dir=scenes_dir))
         launcher.check_running()
     print(f"\n{len(results)} episodes in {time.monotonic() - start:.1f} s "
           f"(service logs in {launcher.log_dir})")
@@ -188,10 +199,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
 
     episodes = load_episodes(args.episodes)[: args.limit]
-    out_dir = Path(args.out) / args.agent
+    name = args.agent if args.agent == "oracle" else f"{args.agent}_{args.detector}"
     return run_with_services(episodes, data_dir=Path(args.out), scenes_dir=Path(args.scenes),
-                             agent=args.agent, out_dir=out_dir, max_steps=args.max_steps,
-                             progress=not args.no_progress)
+                             agent=args.agent, out_dir=Path(args.out) / name,
+                             max_steps=args.max_steps, progress=not args.no_progress,
+                             detector=args.detector)
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -207,7 +219,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     results = asyncio.run(_run_episodes(episodes, agent=args.agent,
                                         out_dir=data_dir / "results" / args.agent,
                                         max_steps=args.max_steps, zenoh_env=None,
-                                        progress=False, wait_s=args.wait_s))
+                                        progress=False, wait_s=args.wait_s,
+                                        scenes_dir=data_dir / "scenes"))
     return 0 if all(r.metrics is not None for r in results) else 1
 
 
@@ -258,6 +271,8 @@ def cmd_info(args: argparse.Namespace) -> int:
 def cmd_service(args: argparse.Namespace) -> int:
     if args.command == "sim":
         from services.sim.service import main as service
+    elif args.command == "mapper":
+        from services.mapper.service import main as service
     else:
         from services.planner.service import main as service
     return service(["--config", args.config] if args.config else [])
@@ -311,7 +326,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev = sub.add_parser("eval", help="run an episode set through the services")
     ev.add_argument("--episodes", required=True)
     ev.add_argument("--scenes", required=True)
-    ev.add_argument("--agent", default="oracle", choices=["oracle"])
+    ev.add_argument("--agent", default="fbe", choices=sorted(AGENT_SERVICES))
+    ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy"],
+                    help="noise profile of the simulated detector (agents with a mapper)")
     ev.add_argument("--out", default="runs/eval")
     ev.add_argument("--limit", type=int)
     ev.add_argument("--max-steps", type=int, default=500)
@@ -322,7 +339,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--data", default="data")
     run.add_argument("--episodes")
     run.add_argument("--prepare-demo", action="store_true")
-    run.add_argument("--agent", default="oracle")
+    run.add_argument("--agent", default="oracle", choices=sorted(AGENT_SERVICES),
+                     help="the agent the running planner uses (decides what to wait for)")
     run.add_argument("--limit", type=int)
     run.add_argument("--max-steps", type=int, default=500)
     run.add_argument("--wait-s", type=float, default=120.0)
@@ -333,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     launch.add_argument("--data", default="data")
     launch.set_defaults(func=cmd_launch)
 
-    for name in ("sim", "planner"):
+    for name in ("sim", "mapper", "planner"):
         svc = sub.add_parser(name, help=f"run the {name} service")
         svc.add_argument("--config")
         svc.set_defaults(func=cmd_service)
@@ -351,7 +369,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command == "router" and not args.listen:
         args.listen = ["tcp/127.0.0.1:7447"]
-    if args.command not in ("sim", "planner"):
+    if args.command not in ("sim", "mapper", "planner"):
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     return args.func(args)

@@ -76,6 +76,30 @@ def summary_rows(agent: str, summary: dict[str, Any]) -> list[tuple[str, ...]]:
     return rows
 
 
+def write_pictures(out_dir: str | Path, results: Sequence[EpisodeResult],
+                   scenes_dir: str | Path) -> int:
+    """``pictures/{episode_id}.png`` for every finished episode (hsgnav.episode_view)."""
+    from hsgnav.episode_view import save_episode_picture
+    from hsgnav.scene.model import load_scene
+
+    scenes: dict[str, Any] = {}
+    written = 0
+    for r in results:
+        if r.metrics is None:
+            continue
+        scene_id = r.episode.scene_id
+        if scene_id not in scenes:
+            path = Path(scenes_dir) / f"{scene_id}.scene.json"
+            if not path.is_file():
+                path = Path(scenes_dir) / f"{scene_id}.json"
+            scenes[scene_id] = load_scene(path)
+        save_episode_picture(Path(out_dir) / "pictures" / f"{r.episode.episode_id}.png",
+                             scenes[scene_id], r.metrics, list(r.episode.goal_object_ids),
+                             r.map)
+        written += 1
+    return written
+
+
 def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResult]
                   ) -> dict[str, Any]:
     """``episodes.jsonl`` (one line per episode), ``summary.json`` and ``summary.md``."""

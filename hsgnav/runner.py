@@ -23,6 +23,7 @@ from hsgnav.contracts.messages import (
 )
 from hsgnav.contracts.registry import channel
 from hsgnav.episodes.model import Episode
+from hsgnav.map_view import MapSnapshot
 from hsgnav.runtime.node import Node, RpcError
 
 log = logging.getLogger(__name__)
@@ -34,6 +35,7 @@ class EpisodeResult:
     metrics: EpisodeMetrics | None
     error: str | None
     wall_s: float
+    map: MapSnapshot | None = None     # the mapper's last state, when maps are collected
 
 
 def episode_spec(episode: Episode) -> EpisodeSpec:
@@ -61,12 +63,25 @@ async def wait_for_services(node: Node, names: Sequence[str], timeout_s: float) 
 
 class Runner:
     def __init__(self, node: Node, *, max_steps: int = 500, episode_timeout_s: float = 600.0,
-                 rpc_timeout_s: float = 60.0) -> None:
+                 rpc_timeout_s: float = 60.0, collect_maps: bool = False) -> None:
         self.node = node
         self.max_steps = max_steps
         self.episode_timeout_s = episode_timeout_s
         self.rpc_timeout_s = rpc_timeout_s
         self._status = node.subscribe(channel("sim.episode_status"))
+        self._maps: dict[str, MapSnapshot] = {}
+        if collect_maps:
+            self._map_updates = node.subscribe(channel("mapper.update"))
+            node.spawn(self._fold_maps())
+
+    async def _fold_maps(self) -> None:
+        """Keep the mapper's state of the running episode (for the episode pictures)."""
+        async for update in self._map_updates:
+            snapshot = self._maps.get(update.episode_uid)
+            if snapshot is None:
+                self._maps.clear()  # only the running episode is kept
+                snapshot = self._maps[update.episode_uid] = MapSnapshot(update.episode_uid)
+            snapshot.apply(update)
 
     async def _wait_done(self, uid: str) -> EpisodeStatus:
         """The episode's end, or TimeoutError after ``episode_timeout_s``."""
@@ -92,7 +107,9 @@ class Runner:
             metrics = await self.node.request(channel("sim.metrics"),
                                               MetricsRequest(episode_uid=uid),
                                               self.rpc_timeout_s)
-            return EpisodeResult(episode, metrics, None, time.monotonic() - start)
+            await asyncio.sleep(0)  # let the last map update be folded in
+            return EpisodeResult(episode, metrics, None, time.monotonic() - start,
+                                 self._maps.get(uid))
         except (RpcError, TimeoutError) as exc:
             log.error("episode %s: %s", episode.episode_id, exc)
             return EpisodeResult(episode, None, str(exc), time.monotonic() - start)
