@@ -23,9 +23,10 @@ from tests.conftest import DATA, open_node
 EPISODES = load_episodes(DATA / "two_rooms.episodes.json")
 
 
-async def start_sim(node, scenes_dir=DATA, **kw) -> SimService:
-    sim = SimService(SimConfig(robot=node.robot, scenes_dir=str(scenes_dir), width_px=160,
-                               height_px=120, **kw))
+async def start_sim(node, scenes_dir=DATA, width_px_override: int = 160, **kw) -> SimService:
+    sim = SimService(SimConfig(robot=node.robot, scenes_dir=str(scenes_dir),
+                               width_px=width_px_override, height_px=width_px_override * 3 // 4,
+                               **kw))
     await start_service(sim, node)
     return sim
 

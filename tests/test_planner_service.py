@@ -1,0 +1,61 @@
+"""The planner service over an in-process Zenoh session, with the frontier agent."""
+
+from __future__ import annotations
+
+from hsgnav.contracts.registry import channel
+from hsgnav.runner import Runner
+from hsgnav.runtime.service import start_service
+from services.planner.service import PlannerConfig, PlannerService
+from tests.conftest import open_node
+from tests.test_mapper_service import start_pipeline
+from tests.test_sim_service import EPISODES, reset_request
+
+
+async def _with_fbe(node):
+    sim, mapper, _ = await start_pipeline(node, detector="perfect")
+    planner = PlannerService(PlannerConfig(robot=node.robot, agent="fbe"))
+    await start_service(planner, node)
+    node.spawn(planner.run())
+    return sim, mapper, planner
+
+
+def test_frontier_agent_finds_the_example_targets_without_ground_truth(run):
+    async def main():
+        node = await open_node()
+        sim, _, planner = await _with_fbe(node)
+        try:
+            results = await Runner(node, collect_maps=True).run(EPISODES)
+            for r in results:
+                assert r.error is None, r.error
+                assert r.metrics.success, r.metrics
+                assert r.map is not None and r.map.objects
+            assert sim.node.counters["sim.ground_truth.requests"] == 0
+            assert planner.node.counters["planner.reason.stop_at_target"] == 2
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main(), timeout_s=120)
+
+
+def test_a_repeated_map_update_is_not_decided_twice(run):
+    async def main():
+        node = await open_node()
+        sim, _, planner = await _with_fbe(node)
+        try:
+            updates = node.subscribe(channel("mapper.update"))
+            await node.request(channel("sim.reset"), reset_request(), 30)
+            first = await updates.get(timeout_s=30)
+            second = await updates.get(timeout_s=30)  # the planner stepped once
+            assert second.step == 1
+            pub = node.publisher(channel("mapper.update"))
+            await pub.put(first)  # a stale duplicate of step 0
+            third = await updates.get(timeout_s=30)
+            while third.step == 0:  # our own duplicate comes back to us too
+                third = await updates.get(timeout_s=30)
+            assert third.step == 2
+            assert planner.node.counters["planner.repeated_inputs"] >= 1
+            assert sim.node.counters.get("sim.step.errors.conflict", 0) == 0
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main(), timeout_s=120)
