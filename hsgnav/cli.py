@@ -188,11 +188,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     episodes_file = prepare_demo(data_dir, houses=args.houses, per_house=args.per_house,
                                  seed=args.seed)
     episodes = load_episodes(episodes_file)
-    print(f"demo: {len(episodes)} ObjectNav episodes in {args.houses} houses "
-          f"({data_dir}), agent oracle (ground truth: a labelled upper bound)")
-    return run_with_services(episodes, data_dir=data_dir, scenes_dir=data_dir / "scenes",
-                             agent="oracle", out_dir=data_dir / "results" / "oracle",
-                             max_steps=args.max_steps, progress=False)
+    codes = []
+    for agent in args.agents:
+        what = ("frontier exploration (sim, mapper and planner processes, noisy detector)"
+                if agent == "fbe" else "oracle (ground truth: a labelled upper bound)")
+        print(f"\ndemo: {len(episodes)} ObjectNav episodes in {args.houses} houses "
+              f"({data_dir}), agent {what}")
+        name = agent if agent == "oracle" else f"{agent}_noisy"
+        codes.append(run_with_services(
+            episodes, data_dir=data_dir, scenes_dir=data_dir / "scenes", agent=agent,
+            out_dir=data_dir / "results" / name, max_steps=args.max_steps, progress=False))
+    print(f"\nresults, JSON lines and episode pictures in {data_dir / 'results'}")
+    return max(codes)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -298,6 +305,8 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--per-house", type=int, default=DEMO_EPISODES_PER_HOUSE)
     demo.add_argument("--seed", type=int, default=DEMO_SEED)
     demo.add_argument("--max-steps", type=int, default=500)
+    demo.add_argument("--agents", nargs="+", default=["fbe", "oracle"],
+                      choices=sorted(AGENT_SERVICES))
     demo.set_defaults(func=cmd_demo)
 
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(
