@@ -8,7 +8,8 @@ the planner's ``FieldFollower``) to the nearest unvisited room centre and spins 
 rendered at 640x480 and at 320x240 and integrated into one map per resolution; frontiers
 are updated after every 640x480 frame with the map's navigable cells computed outside
 (``OccupancyMap.navigable``, timed on its own row). Only the mapper calls are timed, on
-one core, with ``time.perf_counter``; rendering is excluded.
+one core (``cv2.setNumThreads(1)``), with ``time.perf_counter``; rendering is excluded.
+The last row times the full frontier step (navigable + update) 30 times on the final map.
 
     python benchmarks/bench_mapper_geometry.py [--seed N] [--max-frames N]
 """
@@ -21,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -66,7 +68,7 @@ def walk(grid: NavGrid, pose: Pose2D, goal_xy: tuple[float, float], max_steps: i
     target[grid.world_to_cell(*goal_xy)] = True
     follower = FieldFollower(grid, distance_field(grid, target))
     poses: list[Pose2D] = []
-    while len(poses) < max_steps and math.dist((pose.x, pose.y), goal_xy) > 0.2:
+    while len(poses) < max_steps and math.dist((pose.x, pose.y), goal_xy) > 0.3:
         actions = follower.plan(pose)
         if not actions:
             break
@@ -161,8 +163,10 @@ def report(scene, seed, poses, times, maps, frontier_counts) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=7, help="generated house (7: 12 rooms)")
-    parser.add_argument("--max-frames", type=int, default=400)
+    parser.add_argument("--max-frames", type=int, default=1000,
+                        help="cap on the tour (house 7's full tour is ~650 frames)")
     args = parser.parse_args()
+    cv2.setNumThreads(1)  # one core, as the mapper's budget assumes
     run(args.seed, args.max_frames)
 
 

@@ -374,8 +374,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _exit_on_sigterm() -> None:
+    """SIGTERM unwinds like Ctrl-C, so launched services are stopped, not orphaned."""
+    import signal
+
+    def handler(signum, _frame):
+        raise SystemExit(128 + signum)
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command in ("demo", "eval", "launch", "run"):
+        _exit_on_sigterm()
     if args.command == "router" and not args.listen:
         args.listen = ["tcp/127.0.0.1:7447"]
     if args.command not in ("sim", "mapper", "planner"):

@@ -201,3 +201,7 @@ def test_a_closed_room_fully_observed_has_no_frontiers():
     interior_m2 = (w_m - 0.1) * (h_m - 0.1)  # walls are 0.1 m thick, centred on the lines
     assert np.count_nonzero(occ.grid == FREE) * CELL ** 2 == pytest.approx(interior_m2,
                                                                            rel=0.02)
+
+
+def test_an_empty_map_has_no_frontiers():
+    assert FrontierTracker().update(OccupancyMap()) == []

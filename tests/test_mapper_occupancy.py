@@ -174,6 +174,14 @@ def test_navigable_matches_the_edt_clearance_rule():
     assert nav.world_to_cell(1.52, -0.97) == occ.world_to_cell(1.52, -0.97) == (0, 0)
 
 
+def test_an_empty_map_answers_every_query():
+    occ = OccupancyMap()
+    assert occ.grid.shape == (0, 0) and occ.explored_area_m2() == 0.0
+    assert occ.navigable().shape == (0, 0)
+    assert occ.to_navgrid().shape == (0, 0)
+    assert not occ.in_bounds(*occ.world_to_cell(0.0, 0.0))
+
+
 def test_frames_and_explored_area():
     occ = OccupancyMap.from_grid(np.array([[0, 1], [2, 1]], np.uint8), origin_cell=(4, -2))
     assert occ.origin_xy == pytest.approx((-0.1, 0.2))
@@ -214,7 +222,7 @@ def room_centres(gt: NavGrid, scene) -> list[tuple[float, float]]:
 def test_two_rooms_agrees_with_ground_truth():
     scene = load_scene(TWO_ROOMS)
     gt = build_nav_grid(scene)
-    occ = map_scene(scene, spins([(1.5, 1.5), (3.5, 2.0), (6.5, 2.0)]), CameraProfile())
+    occ = map_scene(scene, spins([(2.0, 1.8), (6.5, 2.0)]), CameraProfile())
     strict, tolerant, n = agreement(occ, gt)
     print(f"two_rooms: {n} explored cells, agreement strict {strict:.4f}, "
           f"1-cell tolerance {tolerant:.4f}")

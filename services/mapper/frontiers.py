@@ -227,12 +227,20 @@ def choose_viewpoints(grid: np.ndarray, navigable: np.ndarray,
 
 @dataclass(frozen=True, eq=False)
 class _RayFan:
-    """Cells traversed by ``n`` rays from a cell centre, as offsets, for IG ray casting."""
+    """Cells traversed by ``n`` rays from a cell centre, as offsets, for IG ray casting.
 
-    d_rows: np.ndarray   # int [n_rays, L]: row offsets along each ray, padded by repeats
+    Counting distinct cells: most (ray, step) entries are the only entry of their cell
+    (``single``) and count as they are; the cells several rays share (near the start and
+    the padding) are grouped, ``shared`` sorted by cell with ``shared_starts`` where each
+    cell's entries begin, for one ``logical_or.reduceat``.
+    """
+
+    d_rows: np.ndarray         # int32 [n_rays, L]: row offsets along each ray, padded by repeats
     d_cols: np.ndarray
-    local_id: np.ndarray  # int [n_rays, L]: index of the offset in the (2R+1)² window
-    reach_cells: int      # R
+    single: np.ndarray         # bool [n_rays · L]: the entry's cell has no other entry
+    shared: np.ndarray         # int [k]: the other entries, grouped by cell
+    shared_starts: np.ndarray  # int [cells]: first entry of each shared cell in ``shared``
+    reach_cells: int           # R: largest |offset|
 
 
 @functools.lru_cache(maxsize=8)
@@ -253,30 +261,34 @@ def _ray_fan(n_rays: int, range_cells: float) -> _RayFan:
     pad_r = np.stack([np.pad(r, (0, length - len(r)), mode="edge") for r in rays_r])
     pad_c = np.stack([np.pad(c, (0, length - len(c)), mode="edge") for c in rays_c])
     reach = int(max(np.abs(pad_r).max(), np.abs(pad_c).max()))
-    local = (pad_r + reach) * (2 * reach + 1) + (pad_c + reach)
-    return _RayFan(pad_r, pad_c, local, reach)
+    cell_id = ((pad_r + reach) * (2 * reach + 1) + (pad_c + reach)).ravel()
+    _, inverse, counts = np.unique(cell_id, return_inverse=True, return_counts=True)
+    single = counts[inverse] == 1
+    shared = np.flatnonzero(~single)
+    shared = shared[np.argsort(cell_id[shared], kind="stable")]
+    starts = np.flatnonzero(np.diff(cell_id[shared], prepend=-1))
+    return _RayFan(pad_r.astype(np.int32), pad_c.astype(np.int32), single, shared, starts,
+                   reach)
 
 
 def information_gain(grid: np.ndarray, viewpoints_rc: np.ndarray, settings: FrontierSettings,
                      cell_m: float) -> np.ndarray:
     """IG of each viewpoint [F, 2] (int cells): distinct UNKNOWN cells reached by the ray
     fan before its first OCCUPIED cell (see module doc). Vectorised over viewpoints."""
-    if not len(viewpoints_rc):
+    n = len(viewpoints_rc)
+    if not n:
         return np.zeros(0, dtype=np.int64)
     fan = _ray_fan(settings.ig_rays, settings.sensor_range_m / cell_m)
     pad = fan.reach_cells
     padded = np.pad(grid, pad, constant_values=UNKNOWN)  # outside the map is unknown
     width = padded.shape[1]
-    start = (viewpoints_rc[:, 0] + pad) * width + (viewpoints_rc[:, 1] + pad)
-    offsets = fan.d_rows * width + fan.d_cols
-    values = padded.ravel()[start[:, None, None] + offsets[None]]  # [F, rays, L]
+    start = ((viewpoints_rc[:, 0] + pad) * width + (viewpoints_rc[:, 1] + pad)).astype(np.int32)
+    offsets = fan.d_rows * np.int32(width) + fan.d_cols
+    values = np.take(padded.ravel(), start[:, None, None] + offsets[None])  # [F, rays, L]
     blocked = np.logical_or.accumulate(values == OCCUPIED, axis=2)
-    seen = (values == UNKNOWN) & ~blocked
-    window = (2 * pad + 1) ** 2
-    keys = np.arange(len(viewpoints_rc))[:, None, None] * window + fan.local_id[None]
-    hit = np.zeros(len(viewpoints_rc) * window, dtype=bool)
-    hit[keys[seen]] = True
-    return np.count_nonzero(hit.reshape(len(viewpoints_rc), window), axis=1)
+    seen = ((values == UNKNOWN) & ~blocked).reshape(n, -1)
+    shared = np.logical_or.reduceat(seen[:, fan.shared], fan.shared_starts, axis=1)
+    return np.count_nonzero(seen & fan.single, axis=1) + np.count_nonzero(shared, axis=1)
 
 
 class FrontierTracker:
@@ -291,6 +303,11 @@ class FrontierTracker:
         self._prev_origin = (0, 0)
 
     def update(self, occ: OccupancyMap, navigable: np.ndarray | None = None) -> list[Frontier]:
+        """The frontiers of ``occ`` now, with ids carried over from the previous call.
+
+        ``navigable``: ``occ.navigable(agent_radius_m)`` if the caller has it already.
+        Frontier cells index ``occ.grid`` as it is now (until the map grows).
+        """
         s = self.settings
         grid, cell = occ.grid, occ.cell_m
         if navigable is None:
@@ -333,12 +350,13 @@ class FrontierTracker:
             j = int(np.argmin(dist))
             if dist[j] <= reach:
                 ids[k] = self._prev_ids[free_prev.pop(j)]
-        for k in range(len(clusters)):
-            if ids[k] is None:
-                ids[k] = self._next_id
-                self._next_id += 1
-        self._remember(clusters, ids, centroids, occ)  # type: ignore[arg-type]
-        return ids  # type: ignore[return-value]
+        assigned = []
+        for fid in ids:
+            if fid is None:
+                fid, self._next_id = self._next_id, self._next_id + 1
+            assigned.append(fid)
+        self._remember(clusters, assigned, centroids, occ)
+        return assigned
 
     def _overlaps(self, clusters, origin: np.ndarray) -> list[tuple[int, int]]:
         """(new index, previous index) pairs with shared cells, largest overlap first."""

@@ -8,22 +8,37 @@ any grid whose origin is a multiple of c (the simulator's ground truth is).
 Per frame (:meth:`OccupancyMap.integrate`):
 
 * **Obstacles.** Depth pixels (every ``stride_px``-th) are back-projected; a point whose
-  height z lies in the agent's band [obstacle_min_height_m, obstacle_max_height_m] and whose
-  horizontal range is ≤ max_range_m marks its cell OCCUPIED. Higher points (a shelf above
-  the agent's head) and the floor do not block, as in the simulator's navigability rule.
+  height z lies in the agent's open band (obstacle_min_height_m, obstacle_max_height_m),
+  5 mm inside its edges, and whose horizontal range is ≤ max_range_m marks its cell
+  OCCUPIED. Higher points (a shelf above the agent's head) and the floor do not block, as
+  in the simulator's navigability rule (open band; the margin keeps the top of a 0.1 m
+  shower tray, seen at 0.1 m ± float noise, out, as the ground truth leaves it).
+  Points are pushed ``surface_push_m`` (5 mm) away from the camera before binning, so a
+  surface lying on a cell edge (walls of the generator sit on the 5 cm lattice) marks the
+  cell behind the edge, the one the ground truth marks, instead of flickering between
+  the two with float noise.
 * **Free space: a visibility fan.** With no pitch, the pixels of image column u lie in one
   vertical plane through the camera, at bearing yaw − atan((u − cx)/fx), and a pixel of
-  depth d is at horizontal range ρ = d·√(1 + ((u − cx)/fx)²). The free range of the column
-  is ρ_obs = the nearest obstacle point of the column if it has one, else the farthest
-  valid reading (floor, or above the band), capped at max_range_m; columns without any
-  valid reading (everything nearer than the depth minimum or beyond the maximum) add no
-  free space. The fan polygon camera → (each column's angular bin at its free range) is
-  filled with ``cv2.fillPoly``. The floor is invisible nearer than h / tan(VFOV / 2)
-  (1.4 m for the ObjectNav camera), so the fan is what fills the near field.
+  depth d is at horizontal range ρ = d·√(1 + ((u − cx)/fx)²). The free range of a column is
+  the range of its nearest obstacle point, else of its farthest floor point (z below the
+  band), capped at max_range_m. Readings above the band free nothing (a ray going up
+  says nothing about the band below it). A column frees nothing if it has no such reading,
+  or if one of its floor rows (rows whose ray meets the floor within the depth range) has
+  no reading: there, 0 means "nearer than the depth minimum", e.g. a table top 0.4 m
+  away above floor seen under it. The polygon camera → column end points, one per run of
+  columns, is filled with ``cv2.fillPoly`` (cells whose centre is inside). The floor is
+  invisible nearer than h / tan(VFOV / 2) (1.4 m for the ObjectNav camera), so the fan is
+  what fills the near field; it cannot see an obstacle lower than 0.88 − 0.62·ρ m at
+  range ρ (the bottom ray), e.g. the foot of a 0.54 m bed closer than 0.55 m: those cells
+  are freed until a farther pose sees them.
+* **Bridges.** The nearest obstacle points of adjacent columns closer than
+  ``bridge_max_m`` are joined by an 8-connected line of OCCUPIED cells: a wall seen at a
+  grazing angle, whose columns land several cells apart, stays closed (no FREE cell next
+  to an UNKNOWN one behind it, which would be a spurious frontier). Gaps under 0.2 m are
+  narrower than the agent (0.36 m), so no passage is closed.
 * **Precedence.** States are ordered UNKNOWN < FREE < OCCUPIED and a frame writes with
   ``max``: OCCUPIED wins over FREE, within a frame and across frames (occupied cells are
-  sticky). In a static world this keeps low obstacles that the fan of a close pose sweeps
-  over (the camera cannot see a 0.3 m box nearer than 0.94 m) once a farther pose saw them.
+  sticky: the world is static, and it keeps the low obstacles above once seen).
 
 The grid starts as one chunk (``chunk_m`` square) around the first pose and grows by whole
 chunks, on a chunk lattice anchored at that pose, when a frame writes outside it; memory is
@@ -45,6 +60,7 @@ from hsgnav.nav.grid import NavGrid
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # uint8 cell states, ordered by precedence
 _SNAP_CELLS = 1e-9  # as NavGrid: a point on a cell edge belongs to the cell above / right
 _FILL_SHIFT = 4  # fillPoly's fractional bits: vertices at 1/16 cell
+_BAND_MARGIN_M = 0.005  # a point must be this far inside the open height band (see doc)
 
 
 @dataclass(frozen=True)
@@ -156,6 +172,8 @@ class OccupancyMap:
         dilation of OCCUPIED by the disc {(i, j): √(i² + j²) < r/c + ½} (cells), which is
         the same set (tested) at a tenth of the cost. UNKNOWN is not navigable.
         """
+        if not self.grid.size:  # nothing integrated yet
+            return np.zeros(self.grid.shape, dtype=bool)
         occupied = (self.grid == OCCUPIED).view(np.uint8)
         blocked = cv2.dilate(occupied, _clearance_kernel(agent_radius_m / self.cell_m),
                              borderType=cv2.BORDER_CONSTANT, borderValue=0)
@@ -201,31 +219,38 @@ class OccupancyMap:
         d = depth_m[geo.rows_px[:, None], geo.cols_px[None, :]]  # [H', W'], 0 = no reading
         height = camera.height_m - geo.ray_y * d
         rho = d * geo.range_per_depth
-        obstacle = ((d > 0) & (height >= s.obstacle_min_height_m)
-                    & (height <= s.obstacle_max_height_m) & (rho <= s.max_range_m))
-        nearest = np.where(obstacle, rho, np.inf).min(axis=0)
-        has_obstacle = np.isfinite(nearest)
+        obstacle = ((d > 0) & (height > s.obstacle_min_height_m + _BAND_MARGIN_M)
+                    & (height < s.obstacle_max_height_m - _BAND_MARGIN_M)
+                    & (rho <= s.max_range_m))
+        nearest = np.where(obstacle, rho, np.inf).min(axis=0)  # inf: no obstacle
         floor_far = np.where(height < s.obstacle_min_height_m, rho, 0.0).max(axis=0)
-        free_range = np.where(has_obstacle, nearest, floor_far)  # 0: nothing seen
-        too_near = ((d == 0) & _floor_rows(geo, camera)).any(axis=0)
-        free_range[too_near] = 0.0
-        free_range = np.minimum(free_range, s.max_range_m)
+        free_range = np.minimum(np.where(np.isfinite(nearest), nearest, floor_far),
+                                s.max_range_m)  # 0: frees nothing
+        free_range[((d == 0) & _floor_rows(geo, camera)).any(axis=0)] = 0.0  # too near
         bearings = yaw_rad + geo.bearing_rad
         apex = np.array([y_m, x_m])
         fans = _runs(_polar_to_cells(apex, bearings, free_range, self.cell_m), free_range > 0,
                      prepend=apex / self.cell_m)
+        has_obstacle = np.isfinite(nearest)
         surface = _polar_to_cells(apex, bearings, np.where(has_obstacle, nearest, 0.0)
                                   + s.surface_push_m, self.cell_m)
         gap_m = np.hypot(*np.diff(surface, axis=0).T) * self.cell_m
         bridges = _runs(surface, has_obstacle, joined=gap_m <= s.bridge_max_m)
+        return _Observation(fans, bridges, self._obstacle_cells(d, obstacle, geo, x_m, y_m,
+                                                                yaw_rad))
+
+    def _obstacle_cells(self, d: np.ndarray, obstacle: np.ndarray, geo: _ColumnGeometry,
+                        x_m: float, y_m: float, yaw_rad: float) -> np.ndarray:
+        """Global cells [N, 2] of the obstacle points, pushed ``surface_push_m`` along their
+        ray (:func:`hsgnav.geometry.backproject`'s formulas on the sampled pixels)."""
         i, j = np.nonzero(obstacle)
-        pushed = d[i, j] + s.surface_push_m / geo.range_per_depth[j]
-        c, sn = math.cos(yaw_rad), math.sin(yaw_rad)
+        pushed = d[i, j] + self.settings.surface_push_m / geo.range_per_depth[j]
+        c, s = math.cos(yaw_rad), math.sin(yaw_rad)
         right = geo.ray_x[j] * pushed
         cells = np.empty((len(i), 2), dtype=np.int64)
-        cells[:, 0] = np.floor((y_m + pushed * sn - right * c) / self.cell_m + _SNAP_CELLS)
-        cells[:, 1] = np.floor((x_m + pushed * c + right * sn) / self.cell_m + _SNAP_CELLS)
-        return _Observation(fans, bridges, cells)
+        cells[:, 0] = np.floor((y_m + pushed * s - right * c) / self.cell_m + _SNAP_CELLS)
+        cells[:, 1] = np.floor((x_m + pushed * c + right * s) / self.cell_m + _SNAP_CELLS)
+        return cells
 
     def _cover(self, lo_rc: np.ndarray, hi_rc: np.ndarray, camera_rc: np.ndarray) -> None:
         """Grow the grid by whole chunks so that global cells [lo, hi) are inside it; the
