@@ -205,7 +205,14 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def cmd_eval(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
 
-    episodes = load_episodes(args.episodes)[: args.limit]
+    episodes = load_episodes(args.episodes)
+    if args.episode_id:
+        wanted = set(args.episode_id)
+        episodes = [e for e in episodes if e.episode_id in wanted]
+        missing = wanted - {e.episode_id for e in episodes}
+        if missing:
+            raise SystemExit(f"no episode {', '.join(sorted(missing))} in {args.episodes}")
+    episodes = episodes[: args.limit]
     name = args.agent if args.agent == "oracle" else f"{args.agent}_{args.detector}"
     return run_with_services(episodes, data_dir=Path(args.out), scenes_dir=Path(args.scenes),
                              agent=args.agent, out_dir=Path(args.out) / name,
@@ -340,6 +347,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="noise profile of the simulated detector (agents with a mapper)")
     ev.add_argument("--out", default="runs/eval")
     ev.add_argument("--limit", type=int)
+    ev.add_argument("--episode-id", action="append", help="run only these (repeatable)")
     ev.add_argument("--max-steps", type=int, default=500)
     ev.add_argument("--no-progress", action="store_true")
     ev.set_defaults(func=cmd_eval)

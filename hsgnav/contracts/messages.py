@@ -339,6 +339,7 @@ class MapUpdate(Message):
     explored_area_m2: float = 0.0
     keyframe_id: int | None = None
     processing_ms: float = 0.0
+    collided: bool = False            # the sim's flag for the action that led to this step
 
 
 class KeyframeRequest(Message):

@@ -133,7 +133,7 @@ class MapperService(Service[MapperConfig]):
             objects=[object_msg(objects[i]) for i in ids],
             removed_object_ids=sorted(out.removed_ids), full_objects=full,
             explored_area_m2=float(occ.explored_area_m2()), keyframe_id=out.keyframe_id,
-            processing_ms=out.processing_ms)
+            processing_ms=out.processing_ms, collided=obs.collided)
 
     async def keyframe(self, request: KeyframeRequest) -> Keyframe:
         if request.episode_uid != self._episode_uid:

@@ -33,12 +33,14 @@ class FbeSettings:
     viewpoint_goal_m: float = 0.15     # a frontier's viewpoint counts as reached within this
     initial_spin_steps: int = 12       # look around first (12 × 30° = one revolution)
     max_blocked_moves: int = 3
+    max_stalls: int = 6                # turns tried before a frontier counts as unreachable
+    retry_every_steps: int = 50        # forget unreachable / looked-at frontiers this often
 
 
 @dataclass
 class Decision:
     action: str
-    reason: str      # explore | approach | look | spin | recover | done | stop_at_target
+    reason: str      # explore | approach | look | spin | recover | wait | done | stop_at_target
 
 
 @dataclass
@@ -50,6 +52,8 @@ class _Memory:
     last_pose: Pose2D | None = None
     last_action: str = ""
     blocked_moves: int = 0
+    stalls: int = 0
+    last_retry_step: int = 0
 
 
 class FrontierAgent:
@@ -85,17 +89,21 @@ class FrontierAgent:
         return decision
 
     def _note_collision(self, state: MapState) -> None:
-        pose, last = state.pose, self.m.last_pose
-        if self.m.last_action != "move_forward" or last is None:
+        """After a collision the sim reported, block the agent's whole width just ahead:
+        something the camera never showed (low and close, below the field of view) is
+        within one sub-step of the agent's radius."""
+        if self.m.last_action != "move_forward":
             return
-        if math.hypot(pose.x - last.x, pose.y - last.y) < 0.05:
-            step = self.s.motion.forward_step_m
-            state.add_blocked(pose.x + step * math.cos(pose.yaw_rad),
-                              pose.y + step * math.sin(pose.yaw_rad))
-            self.m.blocked_moves += 1
-            self.m.plan.clear()
-        else:
+        if not state.collided:
             self.m.blocked_moves = 0
+            return
+        pose = state.pose
+        ahead = state.agent_radius_m + 0.03
+        c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+        for side in (-0.15, 0.0, 0.15):
+            state.add_blocked(pose.x + ahead * c - side * s, pose.y + ahead * s + side * c)
+        self.m.blocked_moves += 1
+        self.m.plan.clear()
 
     def _decide(self, state: MapState) -> Decision:
         if state.step < self.s.initial_spin_steps:
@@ -113,9 +121,20 @@ class FrontierAgent:
         return self._explore(state)
 
     def _follow(self, state: MapState, goal: np.ndarray) -> str | None:
+        """The first action towards ``goal``; a turn when the field is reachable but no
+        move sequence descends it (a discretisation stall); None when unreachable."""
         field_m = distance_field(state.grid, goal)
-        plan = FieldFollower(state.grid, field_m, self.s.motion).plan(state.pose)
-        return plan[0] if plan else None
+        follower = FieldFollower(state.grid, field_m, self.s.motion)
+        plan = follower.plan(state.pose)
+        if plan:
+            self.m.stalls = 0
+            return plan[0]
+        reachable = np.isfinite(field_m[self._near_agent(state)]).any()
+        if reachable and self.m.stalls < self.s.max_stalls:
+            self.m.stalls += 1
+            return "turn_left"
+        self.m.stalls = 0
+        return None
 
     def _approach(self, state: MapState, targets: list[ObjectInstance]) -> Decision | None:
         goal = self._approach_mask(state, targets)
@@ -142,6 +161,8 @@ class FrontierAgent:
                 self.m.unreachable.add(frontier.id)
             self.m.frontier_id = None
             frontier = self._current_frontier(state)
+        if self.m.looked_at or self.m.unreachable:
+            return Decision("turn_left", "wait")  # until those frontiers get another chance
         return Decision("stop", "done")
 
     def _viewpoint_mask(self, state: MapState, xy: tuple[float, float]) -> np.ndarray:
@@ -150,13 +171,27 @@ class FrontierAgent:
         return near & state.grid.navigable
 
     def _current_frontier(self, state: MapState):
-        candidates = [f for f in state.frontiers if f.viewpoint_xy_m is not None
-                      and f.id not in self.m.looked_at and f.id not in self.m.unreachable]
+        candidates = self._candidates(state)
+        retry_due = (self.m.last_retry_step == 0
+                     or state.step - self.m.last_retry_step >= self.s.retry_every_steps)
+        if not candidates and retry_due and (self.m.looked_at or self.m.unreachable):
+            # The map has changed since those verdicts: give every frontier another chance.
+            self.m.looked_at.clear()
+            self.m.unreachable.clear()
+            self.m.last_retry_step = state.step
+            candidates = self._candidates(state)
         for f in candidates:
             if f.id == self.m.frontier_id:
                 return f
         if not candidates:
             return None
+        return self._nearest(state, candidates)
+
+    def _candidates(self, state: MapState) -> list:
+        return [f for f in state.frontiers if f.viewpoint_xy_m is not None
+                and f.id not in self.m.looked_at and f.id not in self.m.unreachable]
+
+    def _nearest(self, state: MapState, candidates: list):
         # Yamauchi: the nearest frontier by geodesic distance from the agent.
         row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
         start = np.zeros(state.grid.shape, dtype=bool)

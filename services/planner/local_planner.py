@@ -54,13 +54,24 @@ class FieldFollower:
         return pose, [action] * abs(k)
 
     def plan(self, pose: Pose2D) -> list[str] | None:
-        """Turns + one forward move, or None when no sequence gets lower on the field."""
+        """Turns + one forward move, or None when no sequence gets lower on the field.
+
+        A first move the motion model predicts to collide (it stops short) is only taken
+        when no full move gets lower: in a map that is wrong about an obstacle, a partial
+        move repeats the same collision forever.
+        """
+        full = self._best(pose, allow_partial=False)
+        return full if full is not None else self._best(pose, allow_partial=True)
+
+    def _best(self, pose: Pose2D, *, allow_partial: bool) -> list[str] | None:
         best: tuple[float, int, list[str]] | None = None
         for k in self._turn_options:
             turned, turns = self._turned(pose, k)
-            first = self._apply(turned, "move_forward")
-            if (first.x, first.y) == (pose.x, pose.y):
-                continue  # blocked straight away
+            first, collided = apply_action(self.grid, turned, "move_forward",
+                                           forward_m=self.motion.forward_step_m,
+                                           turn_rad=self._turn_rad)
+            if (first.x, first.y) == (pose.x, pose.y) or (collided and not allow_partial):
+                continue
             value = self.value(first)
             for j in self._turn_options:
                 second = self._apply(self._turned(first, j)[0], "move_forward")

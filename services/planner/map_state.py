@@ -27,6 +27,7 @@ class MapState:
     frontiers: list[Frontier] = field(default_factory=list)
     blocked_xy: list[tuple[float, float]] = field(default_factory=list)
     snapshot: MapSnapshot | None = None
+    collided: bool = False
 
     @property
     def objects(self) -> dict[int, ObjectInstance]:
@@ -38,6 +39,7 @@ class MapState:
             self.snapshot = MapSnapshot(self.episode_uid)
         self.snapshot.apply(update)
         self.step = update.step
+        self.collided = update.collided
         self.pose = Pose2D(update.pose.x_m, update.pose.y_m, update.pose.yaw_rad)
         self.frontiers = list(update.frontiers)
         states = update.occupancy.to_numpy().copy()
@@ -45,6 +47,15 @@ class MapState:
         self.states = states
         self.grid = navgrid_from_occupancy(states, update.origin_xy_m, update.cell_m,
                                            self.agent_radius_m)
+        self._carve_agent()
+
+    def _carve_agent(self) -> None:
+        """The agent stands where it is: its own cell is navigable even when the mapper's
+        inflated obstacles (a conservative map) say otherwise, so it can always move out."""
+        xs, ys = self.grid.cell_centres()
+        r_m = self.grid.cell_m * 0.75
+        near = (xs - self.pose.x) ** 2 + (ys - self.pose.y) ** 2 <= r_m ** 2
+        self.grid.navigable[near & (self.states != OCCUPIED)] = True
 
     def add_blocked(self, x_m: float, y_m: float) -> None:
         """Remember a collision point the depth camera did not show (e.g. a thin leg)."""
