@@ -376,7 +376,8 @@ class ObjectMap:
                     merges[gone.id] = kept.id
                     if gone is a:
                         break
-        self._dirty.clear()
+        # An instance that absorbed another has grown: compare it again at the next pass.
+        self._dirty = {kept for kept in merges.values() if kept in self.objects}
         for gone, kept in merges.items():  # resolve chains a -> b -> c
             while kept in merges:
                 kept = merges[kept]

@@ -64,7 +64,7 @@ class FieldFollower:
         return full if full is not None else self._best(pose, allow_partial=True)
 
     def _best(self, pose: Pose2D, *, allow_partial: bool) -> list[str] | None:
-        best: tuple[float, int, list[str]] | None = None
+        best: tuple[tuple[float, float, int], list[str]] | None = None
         for k in self._turn_options:
             turned, turns = self._turned(pose, k)
             first, collided = apply_action(self.grid, turned, "move_forward",
@@ -72,15 +72,20 @@ class FieldFollower:
                                            turn_rad=self._turn_rad)
             if (first.x, first.y) == (pose.x, pose.y) or (collided and not allow_partial):
                 continue
-            value = self.value(first)
+            first_value = self.value(first)
+            value = first_value
             for j in self._turn_options:
                 second = self._apply(self._turned(first, j)[0], "move_forward")
                 value = min(value, self.value(second))
-            if best is None or (value, abs(k)) < best[:2]:
-                best = (value, abs(k), turns + ["move_forward"])
-        if best is None or not math.isfinite(best[0]) or best[0] >= self.value(pose):
+            # Ties on the two-move value go to the better first move, then fewer turns:
+            # otherwise near a small goal a move that gets there in two steps can win over
+            # one that lands on it, and the agent circles.
+            key = (value, first_value, abs(k))
+            if best is None or key < best[0]:
+                best = (key, turns + ["move_forward"])
+        if best is None or not math.isfinite(best[0][0]) or best[0][0] >= self.value(pose):
             return None
-        return best[2]
+        return best[1]
 
 
 def turn_towards(pose: Pose2D, target_xy: tuple[float, float],
