@@ -119,12 +119,14 @@ class SimCore:
         s = self.settings
         grid = build_nav_grid(scene, cell_m=s.grid_cell_m, agent_radius_m=s.agent_radius_m,
                               agent_height_m=s.agent_height_m)
+        # Evict before building: the EGL renderer allows one world per process.
+        while len(self._assets) >= max(1, s.scene_cache_size):
+            _, old = self._assets.popitem(last=False)
+            if self.episode is not None and self.episode.assets is old:
+                self.episode = None  # its world is going away
+            old.close()
         assets = SceneAssets(scene, self._make_world(scene, self.camera), grid)
         self._assets[scene_id] = assets
-        while len(self._assets) > s.scene_cache_size:
-            _, old = self._assets.popitem(last=False)
-            if self.episode is None or self.episode.assets is not old:
-                old.close()
         return assets
 
     def close(self) -> None:

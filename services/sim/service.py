@@ -55,7 +55,9 @@ class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     min_depth_m: float = 0.5
     max_depth_m: float = 5.0
     scene_cache_size: int = 2
-    renderer: str = "tiny"               # tiny (CPU) | egl (GPU through pybullet's EGL plugin)
+    renderer: str = "tiny"               # tiny (CPU, reproducible) | egl (pybullet's EGL
+    #                                      plugin: 2x faster on llvmpipe but not yet
+    #                                      reproducible here, see docs/BENCHMARKS.md)
     ground_truth_rpc: bool = True        # labelled oracle access; off for agent-only runs
 
     def __post_init__(self) -> None:
@@ -105,8 +107,9 @@ class SimService(Service[SimConfig]):
                                hfov_deg=config.hfov_deg, height_m=config.camera_height_m,
                                min_depth_m=config.min_depth_m, max_depth_m=config.max_depth_m)
         render = RenderSettings(renderer=config.renderer)
-        self.core = SimCore(self._load_scene, camera,
-                            SimSettings(scene_cache_size=config.scene_cache_size),
+        # pybullet's EGL plugin allows one world per process: cache a single scene then.
+        cache = 1 if config.renderer == "egl" else config.scene_cache_size
+        self.core = SimCore(self._load_scene, camera, SimSettings(scene_cache_size=cache),
                             make_world=lambda scene, cam: SimWorld(scene, cam, render))
         self._camera_info = camera_info(camera)
         self._lock = asyncio.Lock()
