@@ -270,3 +270,27 @@ def _bench_module():
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
+
+
+def _egl_world(scene):
+    try:
+        return SimWorld(scene, CameraProfile(160, 120), RenderSettings(renderer="egl"))
+    except RuntimeError as exc:  # no EGL on this machine: the CPU renderer is the default
+        pytest.skip(f"EGL renderer unavailable: {exc}")
+
+
+def test_egl_frames_match_the_cpu_renderer_and_repeat_exactly():
+    scene = load_scene(TWO_ROOMS)
+    world = _egl_world(scene)
+    try:
+        first = world.render(1.5, 1.5, 0.3)
+        again = world.render(1.5, 1.5, 0.3)
+    finally:
+        world.close()
+    with SimWorld(scene, CameraProfile(160, 120)) as cpu:
+        ref = cpu.render(1.5, 1.5, 0.3)
+    assert np.array_equal(first.depth_m, again.depth_m)
+    assert np.array_equal(first.instance_id, again.instance_id)
+    assert (first.instance_id == ref.instance_id).mean() > 0.995
+    both = (first.depth_m > 0) & (ref.depth_m > 0)
+    assert np.abs(first.depth_m[both] - ref.depth_m[both]).max() < 0.02

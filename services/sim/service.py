@@ -10,6 +10,7 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -55,9 +56,9 @@ class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     min_depth_m: float = 0.5
     max_depth_m: float = 5.0
     scene_cache_size: int = 2
-    renderer: str = "tiny"               # tiny (CPU, reproducible) | egl (pybullet's EGL
-    #                                      plugin: 2x faster on llvmpipe but not yet
-    #                                      reproducible here, see docs/BENCHMARKS.md)
+    renderer: str = "tiny"               # tiny (CPU, no GL library needed) | egl (pybullet's
+    #                                      EGL plugin: a GPU, or Mesa llvmpipe on both cores;
+    #                                      2x faster here, see docs/BENCHMARKS.md)
     ground_truth_rpc: bool = True        # labelled oracle access; off for agent-only runs
 
     def __post_init__(self) -> None:
@@ -113,6 +114,12 @@ class SimService(Service[SimConfig]):
                             make_world=lambda scene, cam: SimWorld(scene, cam, render))
         self._camera_info = camera_info(camera)
         self._lock = asyncio.Lock()
+        # pybullet is not thread-safe and an EGL context belongs to the thread that made
+        # it: every pybullet call of this service runs on this one thread.
+        self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pybullet")
+
+    async def _in_sim_thread(self, fn, *args):
+        return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
 
     def _load_scene(self, scene_id: str) -> Scene:
         path = scene_path(self.config.scenes_dir, scene_id)
@@ -137,7 +144,8 @@ class SimService(Service[SimConfig]):
         node.serve(channel("sim.ground_truth"), self._guard(self.ground_truth))
 
     async def stop(self) -> None:
-        await asyncio.to_thread(self.core.close)
+        await self._in_sim_thread(self.core.close)
+        self._executor.shutdown(wait=False)
 
     def _guard(self, handler):
         """Run ``handler`` under the lock and turn a SimFault into a typed error reply."""
@@ -152,13 +160,13 @@ class SimService(Service[SimConfig]):
     async def _publish_frame(self, step: int, collided: bool, done: bool) -> None:
         ep = self.core.episode
         assert ep is not None
-        frame = await asyncio.to_thread(self.core.render)
+        frame = await self._in_sim_thread(self.core.render)
         obs = frame_to_observation(ep.uid, step, frame, ep.assets.scene, pose_msg(ep.pose),
                                    self._camera_info, collided, done)
         await self._obs_pub.put(obs)
 
     async def reset(self, request: ResetRequest) -> ResetReply:
-        info, pose = await asyncio.to_thread(self.core.reset, request.episode,
+        info, pose = await self._in_sim_thread(self.core.reset, request.episode,
                                              request.max_steps)
         await self._status_pub.put(EpisodeStatus(episode_uid=info.episode_uid,
                                                  episode_id=info.episode_id, step=0,
