@@ -56,8 +56,9 @@ import numpy as np
 
 from hsgnav.geometry import PinholeCamera
 from hsgnav.nav.grid import NavGrid
+from hsgnav.nav.occupancy import FREE, OCCUPIED, UNKNOWN, navigable_cells  # noqa: F401
 
-UNKNOWN, FREE, OCCUPIED = 0, 1, 2  # uint8 cell states, ordered by precedence
+# UNKNOWN < FREE < OCCUPIED: the uint8 cell states, ordered by precedence (re-exported).
 _SNAP_CELLS = 1e-9  # as NavGrid: a point on a cell edge belongs to the cell above / right
 _FILL_SHIFT = 4  # fillPoly's fractional bits: vertices at 1/16 cell
 _BAND_MARGIN_M = 0.005  # a point must be this far inside the open height band (see doc)
@@ -172,12 +173,7 @@ class OccupancyMap:
         dilation of OCCUPIED by the disc {(i, j): √(i² + j²) < r/c + ½} (cells), which is
         the same set (tested) at a tenth of the cost. UNKNOWN is not navigable.
         """
-        if not self.grid.size:  # nothing integrated yet
-            return np.zeros(self.grid.shape, dtype=bool)
-        occupied = (self.grid == OCCUPIED).view(np.uint8)
-        blocked = cv2.dilate(occupied, _clearance_kernel(agent_radius_m / self.cell_m),
-                             borderType=cv2.BORDER_CONSTANT, borderValue=0)
-        return (self.grid == FREE) & (blocked == 0)
+        return navigable_cells(self.grid, self.cell_m, agent_radius_m)
 
     def to_navgrid(self, agent_radius_m: float = 0.18) -> NavGrid:
         """The map as a :class:`NavGrid` (obstacle = OCCUPIED, navigable as above), so the
@@ -332,16 +328,6 @@ def _floor_rows(geo: _ColumnGeometry, camera: PinholeCamera) -> np.ndarray:
     h / ray_y ≤ max_depth − 5 cm): there, no reading means something nearer than the
     minimum depth."""
     return geo.ray_y * (camera.max_depth_m - 0.05) > camera.height_m
-
-
-@functools.lru_cache(maxsize=8)
-def _clearance_kernel(radius_cells: float) -> np.ndarray:
-    """Offsets (i, j) with √(i² + j²) − ½ < radius, i.e. cells within the agent's radius
-    under the clearance rule of :meth:`OccupancyMap.navigable` (1e-9 tolerance as there)."""
-    limit = radius_cells + 0.5 - 1e-9
-    n = math.floor(limit)
-    ij = np.arange(-n, n + 1)
-    return (np.hypot(ij[:, None], ij[None, :]) < limit).astype(np.uint8)
 
 
 def _changed_window(changed: np.ndarray, r0: int, c0: int) -> tuple[int, int, int, int]:
