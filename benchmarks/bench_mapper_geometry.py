@@ -29,7 +29,6 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(ROOT))
 
-from hsgnav.geometry import PinholeCamera  # noqa: E402
 from hsgnav.nav.geodesic import distance_field  # noqa: E402
 from hsgnav.nav.grid import NavGrid, build_nav_grid  # noqa: E402
 from hsgnav.nav.motion import Pose2D, apply_action  # noqa: E402
@@ -43,10 +42,6 @@ from services.sim.world import SimWorld  # noqa: E402
 RESOLUTIONS = ((640, 480), (320, 240))
 
 
-def pinhole(profile: CameraProfile) -> PinholeCamera:
-    fx, fy, cx, cy = profile.intrinsics()
-    return PinholeCamera(profile.width_px, profile.height_px, fx, fy, cx, cy, profile.height_m,
-                         profile.min_depth_m, profile.max_depth_m)
 
 
 def room_centres(grid: NavGrid, scene) -> list[tuple[float, float]]:
@@ -112,7 +107,7 @@ def run(seed: int, max_frames: int) -> None:
     frontier_counts = []
     for width, height in RESOLUTIONS:
         profile = CameraProfile(width_px=width, height_px=height)
-        cam, occ = pinhole(profile), OccupancyMap()
+        cam, occ = profile.pinhole(), OccupancyMap()
         maps[(width, height)] = occ
         key = f"OccupancyMap.integrate {width}x{height}"
         with SimWorld(scene, profile) as world:

@@ -83,9 +83,7 @@ def main() -> None:
     ap.add_argument("--spacing", type=float, default=2.5)
     args = ap.parse_args()
     profile = CameraProfile()
-    fx, fy, cx, cy = profile.intrinsics()
-    camera = PinholeCamera(profile.width_px, profile.height_px, fx, fy, cx, cy,
-                           profile.height_m, profile.min_depth_m, profile.max_depth_m)
+    camera = profile.pinhole()
     scene = generate_house(args.seed, "bench")
     poses = survey(scene, args.spacing)
     frames = render(scene, profile, poses)

@@ -31,10 +31,6 @@ class Shot:
     frame: DetectorInput
 
 
-def pinhole(profile: CameraProfile) -> PinholeCamera:
-    fx, fy, cx, cy = profile.intrinsics()
-    return PinholeCamera(profile.width_px, profile.height_px, fx, fy, cx, cy,
-                         profile.height_m, profile.min_depth_m, profile.max_depth_m)
 
 
 def survey_points(scene: Scene, spacing_m: float) -> list[tuple[float, float]]:

@@ -23,7 +23,7 @@ from services.mapper.frontiers import (
 from services.mapper.occupancy import FREE, OCCUPIED, UNKNOWN, OccupancyMap
 from services.sim.camera import CameraProfile
 from services.sim.world import SimWorld
-from tests.test_mapper_occupancy import pinhole, spins
+from tests.test_mapper_occupancy import spins
 
 TWO_ROOMS = Path(__file__).parent / "data" / "two_rooms.scene.json"
 CELL = 0.05
@@ -145,7 +145,7 @@ def test_ids_persist_across_small_changes_and_growth():
 def two_rooms_map():
     scene = load_scene(TWO_ROOMS)
     profile = CameraProfile(width_px=320, height_px=240)
-    occ, cam = OccupancyMap(), pinhole(profile)
+    occ, cam = OccupancyMap(), profile.pinhole()
     with SimWorld(scene, profile) as world:
         for x, y, yaw in spins([(1.5, 1.5)]):
             occ.integrate(world.render(x, y, yaw).depth_m, cam, x, y, yaw)
@@ -190,7 +190,7 @@ def test_a_closed_room_fully_observed_has_no_frontiers():
                   for k in range(4)],
         "objects": []})
     profile = CameraProfile()
-    occ, cam = OccupancyMap(), pinhole(profile)
+    occ, cam = OccupancyMap(), profile.pinhole()
     tracker = FrontierTracker()
     with SimWorld(scene, profile) as world:
         for k, (x, y, yaw) in enumerate(spins([(w_m / 2, h_m / 2)])):

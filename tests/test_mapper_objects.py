@@ -31,14 +31,13 @@ from tests.conftest import DATA
 from tests.mapper_frames import (
     build_map,
     distance_to_footprint_m,
-    pinhole,
     render_survey,
     score_map,
     visible_objects,
 )
 
 PROFILE = CameraProfile(width_px=320, height_px=240)
-CAMERA = pinhole(PROFILE)
+CAMERA = PROFILE.pinhole()
 
 
 @pytest.fixture(scope="module")

@@ -35,13 +35,9 @@ from services.sim.world import SimWorld
 TWO_ROOMS = Path(__file__).parent / "data" / "two_rooms.scene.json"
 
 
-def pinhole(profile: CameraProfile) -> PinholeCamera:
-    fx, fy, cx, cy = profile.intrinsics()
-    return PinholeCamera(profile.width_px, profile.height_px, fx, fy, cx, cy, profile.height_m,
-                         profile.min_depth_m, profile.max_depth_m)
 
 
-CAM = pinhole(CameraProfile())
+CAM = CameraProfile().pinhole()
 
 
 def wall_depth(camera: PinholeCamera, distance_m: float) -> np.ndarray:
@@ -199,7 +195,7 @@ def spins(points_xy, n_yaw: int = 12):
 
 
 def map_scene(scene, poses, profile: CameraProfile) -> OccupancyMap:
-    occ, cam = OccupancyMap(), pinhole(profile)
+    occ, cam = OccupancyMap(), profile.pinhole()
     with SimWorld(scene, profile) as world:
         for x, y, yaw in poses:
             occ.integrate(world.render(x, y, yaw).depth_m, cam, x, y, yaw)

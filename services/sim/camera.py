@@ -21,7 +21,7 @@ import numpy as np
 
 from hsgnav._validate import as_float, as_int
 from hsgnav.errors import FormatError
-from hsgnav.geometry import world_T_camera
+from hsgnav.geometry import PinholeCamera, world_T_camera
 
 
 @dataclass(frozen=True)
@@ -57,6 +57,12 @@ class CameraProfile:
         """Pinhole (fx, fy, cx, cy) in pixels, for integer pixel indices (see module doc)."""
         fx = (self.width_px / 2) / math.tan(math.radians(self.hfov_deg) / 2)
         return fx, fx, (self.width_px - 1) / 2, (self.height_px - 1) / 2
+
+    def pinhole(self) -> PinholeCamera:
+        """The same camera as the mapper sees it (``hsgnav.geometry.PinholeCamera``)."""
+        fx, fy, cx, cy = self.intrinsics()
+        return PinholeCamera(self.width_px, self.height_px, fx, fy, cx, cy, self.height_m,
+                             self.min_depth_m, self.max_depth_m)
 
     def intrinsics_matrix(self) -> np.ndarray:
         """The 3x3 matrix K of :meth:`intrinsics`."""
