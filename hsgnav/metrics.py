@@ -54,8 +54,14 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
                     object_category: str, stop_called: bool, d0_m: float, dtg_m: float,
                     path_length_m: float, steps: int, collisions: int,
                     success_distance_m: float = SUCCESS_THRESHOLD_M,
-                    trajectory_xy_m: list[tuple[float, float]] | None = None) -> EpisodeMetrics:
-    """The wire message of one finished episode, from the raw quantities it produced."""
+                    trajectory_xy_m: list[tuple[float, float]] | None = None,
+                    target_seen_step: int = -1, min_dtg_m: float = -1.0,
+                    stalled_steps: int = 0, end_reason: str = "",
+                    max_steps: int = 0) -> EpisodeMetrics:
+    """The wire message of one finished episode, from the raw quantities it produced.
+
+    The last five (see EpisodeMetrics) feed :func:`failure_category`; their defaults
+    mean "not recorded"."""
     s1 = success(stop_called, dtg_m, success_distance_m)
     s2 = success(stop_called, dtg_m, 0.2)
     return EpisodeMetrics(
@@ -64,7 +70,9 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
         spl=spl(s1, d0_m, path_length_m), spl_0_2m=spl(s2, d0_m, path_length_m),
         soft_spl=soft_spl(d0_m, dtg_m, path_length_m), dtg_m=dtg_m, d0_m=d0_m,
         path_length_m=path_length_m, steps=steps, collisions=collisions,
-        stop_called=bool(stop_called), trajectory_xy_m=list(trajectory_xy_m or []))
+        stop_called=bool(stop_called), trajectory_xy_m=list(trajectory_xy_m or []),
+        target_seen_step=int(target_seen_step), min_dtg_m=float(min_dtg_m),
+        stalled_steps=int(stalled_steps), end_reason=end_reason, max_steps=int(max_steps))
 
 
 def mean_ci95(values) -> dict[str, Any]:
@@ -107,3 +115,48 @@ def summarize(metrics: list[EpisodeMetrics]) -> dict[str, Any]:
     long_items = [m for m in metrics if m.d0_m > LONG_EPISODE_D0_M]
     return {"count": len(metrics), "overall": _block(list(metrics)),
             "long_d0_gt_10m": _block(long_items)}
+
+
+# --- failure categories ----------------------------------------------------------------
+
+STUCK_STEPS = 100
+CATEGORIES = ("success", "wrong_stop", "stuck", "seen_not_reached", "never_seen", "unknown")
+
+
+def failure_category(m: EpisodeMetrics) -> str:
+    """One exclusive category per episode, the first that holds of:
+
+    * ``success``;
+    * ``wrong_stop``: stop called, not a success;
+    * ``unknown``: a message from before the failure fields (``end_reason`` "");
+    * ``stuck``: not stopped, and the last ``STUCK_STEPS`` steps or more stayed within the
+      sim's progress radius (1 m) of one point;
+    * ``seen_not_reached``: a goal object was in view (``target_seen_step`` >= 0);
+    * ``never_seen``: otherwise.
+    """
+    if m.success:
+        return "success"
+    if m.stop_called:
+        return "wrong_stop"
+    if not m.end_reason:
+        return "unknown"
+    if m.stalled_steps >= STUCK_STEPS:
+        return "stuck"
+    if m.target_seen_step >= 0:
+        return "seen_not_reached"
+    return "never_seen"
+
+
+def budget_exhausted(m: EpisodeMetrics) -> bool:
+    """The episode ran out of steps (overlaps the categories: stuck ones usually do)."""
+    return m.end_reason == "max_steps"
+
+
+def failure_counts(metrics) -> dict[str, int]:
+    """Episodes per category (every one of :data:`CATEGORIES`) plus ``budget_exhausted``."""
+    counts = dict.fromkeys(CATEGORIES, 0)
+    counts["budget_exhausted"] = 0
+    for m in metrics:
+        counts[failure_category(m)] += 1
+        counts["budget_exhausted"] += int(budget_exhausted(m))
+    return counts

@@ -4,10 +4,23 @@ from __future__ import annotations
 
 import math
 
+import msgspec
 import pytest
 
 from hsgnav.contracts.messages import EpisodeMetrics
-from hsgnav.metrics import episode_metrics, mean_ci95, soft_spl, spl, success, summarize
+from hsgnav.metrics import (
+    CATEGORIES,
+    STUCK_STEPS,
+    budget_exhausted,
+    episode_metrics,
+    failure_category,
+    failure_counts,
+    mean_ci95,
+    soft_spl,
+    spl,
+    success,
+    summarize,
+)
 
 
 def test_success_needs_stop_and_a_final_distance_below_the_threshold():
@@ -86,3 +99,48 @@ def test_summarize_reports_overall_and_long_episodes():
 def test_summarize_of_nothing_is_empty_but_well_formed():
     s = summarize([])
     assert s["count"] == 0 and s["overall"]["SR"]["mean"] is None
+
+
+def _ended(stop: bool, dtg: float = 3.0, seen: int = -1, stalled: int = 0,
+           reason: str | None = None) -> EpisodeMetrics:
+    return episode_metrics(episode_uid="e0.1", episode_id="e0", scene_id="s",
+                           object_category="bed", stop_called=stop, d0_m=8.0, dtg_m=dtg,
+                           path_length_m=9.0, steps=500, collisions=0, target_seen_step=seen,
+                           min_dtg_m=min(8.0, dtg), stalled_steps=stalled,
+                           end_reason=reason or ("stop" if stop else "max_steps"),
+                           max_steps=500)
+
+
+def test_failure_categories_are_exclusive_and_checked_in_order():
+    assert failure_category(_ended(True, dtg=0.05, seen=4, stalled=200)) == "success"
+    assert failure_category(_ended(True, dtg=2.0, seen=4, stalled=200)) == "wrong_stop"
+    assert failure_category(_ended(False, seen=4, stalled=STUCK_STEPS)) == "stuck"
+    assert failure_category(_ended(False, seen=4, stalled=STUCK_STEPS - 1)) == "seen_not_reached"
+    assert failure_category(_ended(False, seen=0)) == "seen_not_reached"
+    assert failure_category(_ended(False, stalled=12)) == "never_seen"
+    assert budget_exhausted(_ended(False)) and not budget_exhausted(_ended(True))
+
+
+def test_messages_without_the_failure_fields_are_categorised_as_far_as_they_allow():
+    old = {"episode_uid": "e0.1", "episode_id": "e0", "scene_id": "s",
+           "object_category": "bed", "success": False, "success_0_2m": False, "spl": 0.0,
+           "spl_0_2m": 0.0, "soft_spl": 0.0, "dtg_m": 3.0, "d0_m": 8.0,
+           "path_length_m": 9.0, "steps": 500, "collisions": 0, "stop_called": False}
+    m = msgspec.convert(old, EpisodeMetrics)
+    assert (m.target_seen_step, m.min_dtg_m, m.stalled_steps, m.end_reason, m.max_steps) \
+        == (-1, -1.0, 0, "", 0)
+    assert failure_category(m) == "unknown" and not budget_exhausted(m)
+    stopped = msgspec.convert({**old, "stop_called": True}, EpisodeMetrics)
+    assert failure_category(stopped) == "wrong_stop"
+    won = msgspec.convert({**old, "stop_called": True, "success": True}, EpisodeMetrics)
+    assert failure_category(won) == "success"
+
+
+def test_failure_counts_cover_every_category_and_the_budget_flag():
+    items = [_ended(True, dtg=0.05), _ended(True), _ended(False, stalled=150),
+             _ended(False, seen=3), _ended(False, seen=3), _ended(False)]
+    counts = failure_counts(items)
+    assert counts == {"success": 1, "wrong_stop": 1, "stuck": 1, "seen_not_reached": 2,
+                      "never_seen": 1, "unknown": 0, "budget_exhausted": 4}
+    assert list(counts)[:len(CATEGORIES)] == list(CATEGORIES)
+    assert sum(counts[c] for c in CATEGORIES) == len(items)

@@ -4,16 +4,19 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from hsgnav.contracts.messages import Action, ErrorCode
 from hsgnav.episodes import load_episodes
+from hsgnav.nav.geodesic import geodesic_distance_xy
 from hsgnav.nav.motion import Pose2D
 from hsgnav.runner import episode_spec
 from hsgnav.scene import load_scene
 from services.planner.oracle import OracleAgent
 from services.sim.camera import CameraProfile
 from services.sim.core import SimCore, SimFault
+from services.sim.world import Frame
 from tests.conftest import DATA
 
 SCENE = load_scene(DATA / "two_rooms.scene.json")
@@ -103,3 +106,98 @@ def test_turns_accumulate_to_a_full_revolution():
         reply = core.step(info.episode_uid, t, Action.TURN_RIGHT)
     assert math.isclose(math.cos(reply.pose.yaw_rad), math.cos(pose.yaw_rad), abs_tol=1e-9)
     assert (reply.pose.x_m, reply.pose.y_m) == (pose.x_m, pose.y_m)
+
+
+# --- failure analysis: target_seen_step, min_dtg_m, stalled_steps ------------------------
+
+
+def frame_with(goal_k: int, pixels: int, depth_m: float, shape=(60, 80)) -> Frame:
+    """A frame whose first ``pixels`` pixels (row-major) show instance ``goal_k``."""
+    ids = np.zeros(shape, np.int32)
+    depth = np.full(shape, 3.0, np.float32)
+    ids.ravel()[:pixels] = goal_k
+    depth.ravel()[:pixels] = depth_m
+    return Frame(rgb=np.zeros((*shape, 3), np.uint8), depth_m=depth, instance_id=ids,
+                 world_T_camera=np.eye(4))
+
+
+def goal_instance(index: int = 0) -> int:
+    goal = EPISODES[index].goal_object_ids[0]
+    return next(k + 1 for k, o in enumerate(SCENE.objects) if o.id == goal)
+
+
+def test_target_seen_step_is_the_first_frame_showing_enough_of_a_goal_in_range():
+    core = make_core()
+    info, _ = core.reset(episode_spec(EPISODES[0]), 20)
+    uid, k = info.episode_uid, goal_instance(0)
+    other = next(j for j in range(1, len(SCENE.objects) + 1) if j != k)
+    # 0.002 of 60 x 80 = 9.6 pixels
+    frames = [frame_with(0, 0, 1.0),       # step 0: background only
+              frame_with(other, 500, 1.0),  # step 1: another object
+              frame_with(k, 9, 1.0),        # step 2: too few pixels
+              frame_with(k, 500, 5.5),      # step 3: beyond the detector's range
+              frame_with(k, 500, 0.0),      # step 4: no depth reading
+              frame_with(k, 10, 4.0),       # step 5: seen
+              frame_with(k, 500, 1.0)]      # step 6: already seen
+    for t, frame in enumerate(frames):
+        core.note_frame(frame)
+        core.step(uid, t, Action.TURN_LEFT)
+    assert core.current().target_seen_step == 5
+    core.step(uid, len(frames), Action.STOP)
+    m = core.metrics(uid)
+    assert m.target_seen_step == 5 and m.end_reason == "stop" and m.max_steps == 20
+
+
+def test_a_goal_never_in_view_leaves_target_seen_step_at_minus_one():
+    core = make_core()
+    info, _ = core.reset(episode_spec(EPISODES[0]), 4)
+    for t in range(4):
+        core.note_frame(frame_with(0, 0, 1.0))
+        core.step(info.episode_uid, t, Action.TURN_LEFT)
+    m = core.metrics(info.episode_uid)
+    assert m.target_seen_step == -1 and m.end_reason == "max_steps" and m.max_steps == 4
+    assert m.min_dtg_m == pytest.approx(m.d0_m)   # it never moved: the start counts
+    assert m.stalled_steps == 4
+
+
+def test_the_rendered_goal_comes_into_view_while_the_oracle_walks_to_it():
+    core = SimCore(lambda _: SCENE, CameraProfile(width_px=80, height_px=60))
+    try:
+        info, _ = core.reset(episode_spec(EPISODES[0]), 500)
+        uid = info.episode_uid
+        ep = core.current(uid)
+        agent = OracleAgent(ep.assets.grid, ep.goal_field)
+        core.render()
+        step = 0
+        while not ep.done:
+            step = core.step(uid, step, Action(agent.act(ep.pose))).step
+            core.render()
+        m = core.metrics(uid)
+    finally:
+        core.close()
+    assert m.success
+    assert 0 <= m.target_seen_step <= m.steps
+    assert m.min_dtg_m == pytest.approx(m.dtg_m) and m.min_dtg_m < 0.1
+
+
+def test_stalled_steps_count_from_the_last_time_the_agent_left_the_progress_radius():
+    core = make_core()
+    info, _ = core.reset(episode_spec(EPISODES[0]), 50)
+    uid = info.episode_uid
+    t = 0
+    for _ in range(5):  # 5 x 0.25 m east: beyond 1 m at the fifth step, the anchor moves
+        reply = core.step(uid, t, Action.MOVE_FORWARD)
+        t += 1
+    assert not reply.collided and reply.pose.x_m == pytest.approx(1.5 + 1.25)
+    assert core.current().stalled_steps == 0
+    for action in (Action.MOVE_FORWARD, Action.TURN_LEFT, Action.TURN_LEFT):
+        core.step(uid, t, action)
+        t += 1
+    assert core.current().stalled_steps == 3
+    core.step(uid, t, Action.STOP)
+    m = core.metrics(uid)
+    assert m.stalled_steps == 4 and m.end_reason == "stop"
+    ep = core.current()
+    visited = [geodesic_distance_xy(ep.assets.grid, ep.goal_field, x, y)
+               for x, y in m.trajectory_xy_m]
+    assert m.min_dtg_m == pytest.approx(min(visited))

@@ -78,6 +78,8 @@ def test_reset_publishes_step_zero_and_steps_are_idempotent(run):
             metrics = await node.request(channel("sim.metrics"),
                                          m.MetricsRequest(episode_uid=uid))
             assert metrics.steps == 2 and metrics.stop_called and not metrics.success
+            assert (metrics.end_reason, metrics.max_steps) == ("stop", 500)
+            assert metrics.stalled_steps == 2 and metrics.min_dtg_m <= metrics.d0_m
             assert metrics.path_length_m == pytest.approx(0.25)
             assert sim.node.counters["sim.step.replayed"] == 1
         finally:

@@ -231,6 +231,17 @@ class EpisodeMetrics(Message):
     collisions: int
     stop_called: bool
     trajectory_xy_m: list[tuple[float, float]] = []   # start, then each new position
+    # For the failure analysis (hsgnav.metrics.failure_category); additive, so a message
+    # from before them decodes with these defaults, which mean "not recorded".
+    target_seen_step: int = -1   # first step whose frame showed a goal object (>= the sim's
+    #                              seen_min_pixels_frac, median depth <= seen_max_depth_m);
+    #                              -1: never seen (or not recorded)
+    min_dtg_m: float = -1.0      # least geodesic distance to the goal over the positions
+    #                              visited, the start included; -1: not recorded
+    stalled_steps: int = 0       # steps at the end since the agent last got > the sim's
+    #                              progress_radius_m from its previous progress anchor
+    end_reason: str = ""         # "stop" | "max_steps"; "": not recorded
+    max_steps: int = 0           # the episode's step budget; 0: not recorded
 
 
 class MetricsRequest(Message):

@@ -56,6 +56,12 @@ class SimSettings:
     view_point_distance_m: float = 1.0
     grid_cell_m: float = 0.05
     scene_cache_size: int = 2
+    # Failure analysis (EpisodeMetrics.target_seen_step, stalled_steps): a goal object
+    # counts as seen when it covers this share of a frame's pixels with a median depth
+    # within the mapper's object range (services.mapper.objects.ObjectMapSettings.max_depth_m)
+    seen_min_pixels_frac: float = 0.002
+    seen_max_depth_m: float = 5.0
+    progress_radius_m: float = 1.0
 
 
 @dataclass
@@ -87,6 +93,14 @@ class EpisodeState:
     last_collided: bool = False
     reason: str = ""
     trajectory_xy_m: list[tuple[float, float]] = field(default_factory=list)
+    # failure analysis: instance ids (k = scene.objects[k - 1]) of the goal objects, the
+    # first step a frame showed one, the least distance to the goal so far, and the steps
+    # since the agent last left the progress radius around its anchor
+    goal_instance_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    target_seen_step: int = -1
+    min_dtg_m: float = math.inf
+    anchor_xy_m: tuple[float, float] = (0.0, 0.0)
+    stalled_steps: int = 0
     # step number -> the reply given for it, so a repeated request gets the same answer
     replies: dict[int, tuple[Action, StepReply]] = field(default_factory=dict)
 
@@ -157,10 +171,14 @@ class SimCore:
                            "reachable from the start", "episode.goal_object_ids")
         self._resets += 1
         uid = f"{spec.episode_id}.{self._resets}"
+        goals = set(spec.goal_object_ids)
+        goal_instances = np.array([k + 1 for k, o in enumerate(assets.scene.objects)
+                                   if o.id in goals], dtype=np.int64)
         self.episode = EpisodeState(uid=uid, spec=spec, assets=assets, max_steps=max_steps,
                                     pose=Pose2D(x, y, spec.start_yaw_rad),
                                     goal_field=goal_field, d0_m=d0,
-                                    trajectory_xy_m=[(x, y)])
+                                    trajectory_xy_m=[(x, y)], goal_instance_ids=goal_instances,
+                                    min_dtg_m=d0, anchor_xy_m=(x, y))
         return self.episode_info(), pose_msg(self.episode.pose)
 
     def episode_info(self) -> EpisodeInfo:
@@ -207,6 +225,13 @@ class SimCore:
         ep.pose = new_pose
         if (new_pose.x, new_pose.y) != ep.trajectory_xy_m[-1]:
             ep.trajectory_xy_m.append((new_pose.x, new_pose.y))
+            dtg = geodesic_distance_xy(ep.assets.grid, ep.goal_field, new_pose.x, new_pose.y)
+            ep.min_dtg_m = min(ep.min_dtg_m, dtg)
+        ax, ay = ep.anchor_xy_m
+        if math.hypot(new_pose.x - ax, new_pose.y - ay) > s.progress_radius_m:
+            ep.anchor_xy_m, ep.stalled_steps = (new_pose.x, new_pose.y), 0
+        else:
+            ep.stalled_steps += 1
         ep.step += 1
         if action is Action.STOP:
             ep.done, ep.stop_called, ep.reason = True, True, "stop"
@@ -218,8 +243,30 @@ class SimCore:
         return reply
 
     def render(self) -> Frame:
+        """The frame at the current pose; it also counts for ``target_seen_step``."""
         ep = self.current()
-        return ep.assets.world.render(ep.pose.x, ep.pose.y, ep.pose.yaw_rad)
+        frame = ep.assets.world.render(ep.pose.x, ep.pose.y, ep.pose.yaw_rad)
+        self.note_frame(frame)
+        return frame
+
+    def note_frame(self, frame: Frame) -> None:
+        """Record the current step as ``target_seen_step`` if ``frame`` is the first to
+        show a goal object on at least ``seen_min_pixels_frac`` of its pixels with a median
+        valid depth within ``seen_max_depth_m`` (depth 0 = no reading, left out)."""
+        ep = self.current()
+        if ep.target_seen_step >= 0 or ep.goal_instance_ids.size == 0:
+            return
+        ids = frame.instance_id
+        counts = np.bincount(ids.ravel(), minlength=int(ep.goal_instance_ids.max()) + 1)
+        min_px = self.settings.seen_min_pixels_frac * ids.size
+        for k in ep.goal_instance_ids:
+            if counts[k] < max(1.0, min_px):
+                continue
+            depth = frame.depth_m[ids == k]
+            depth = depth[depth > 0]
+            if depth.size and float(np.median(depth)) <= self.settings.seen_max_depth_m:
+                ep.target_seen_step = ep.step
+                return
 
     def metrics(self, uid: str) -> EpisodeMetrics:
         ep = self.current(uid)
@@ -232,7 +279,9 @@ class SimCore:
             object_category=ep.spec.object_category, stop_called=ep.stop_called,
             d0_m=ep.d0_m, dtg_m=dtg, path_length_m=ep.path_length_m, steps=ep.step,
             collisions=ep.collisions, success_distance_m=self.settings.success_distance_m,
-            trajectory_xy_m=ep.trajectory_xy_m)
+            trajectory_xy_m=ep.trajectory_xy_m, target_seen_step=ep.target_seen_step,
+            min_dtg_m=min(ep.min_dtg_m, dtg), stalled_steps=ep.stalled_steps,
+            end_reason=ep.reason, max_steps=ep.max_steps)
 
 
 def camera_info(camera: CameraProfile) -> CameraInfo:

@@ -101,7 +101,8 @@ SAMPLES: dict[str, m.Message] = {
         episode_uid="e0.1", episode_id="e0", scene_id="two_rooms", object_category="bed",
         success=True, success_0_2m=True, spl=0.95, spl_0_2m=0.95, soft_spl=0.9, dtg_m=0.05,
         d0_m=4.5, path_length_m=4.75, steps=21, collisions=0, stop_called=True,
-        trajectory_xy_m=[(1.5, 1.5), (1.75, 1.5)]),
+        trajectory_xy_m=[(1.5, 1.5), (1.75, 1.5)], target_seen_step=3, min_dtg_m=0.05,
+        stalled_steps=6, end_reason="stop", max_steps=500),
     "metrics_request": m.MetricsRequest(episode_uid="e0.1"),
     "ground_truth_request": m.GroundTruthRequest(episode_uid="e0.1"),
     "ground_truth_reply": m.GroundTruthReply(
