@@ -109,7 +109,8 @@ def prepare_demo(data_dir: Path, *, houses: int = DEMO_HOUSES,
 
 SERVICE_COMMANDS = ("sim", "mapper", "hsg", "planner", "vlm-gateway")
 AGENT_SERVICES = {"oracle": ["sim", "planner"], "fbe": ["sim", "mapper", "planner"],
-                  "hsg": ["sim", "mapper", "vlm_gateway", "hsg", "planner"]}
+                  "hsg": ["sim", "mapper", "vlm_gateway", "hsg", "planner"],
+                  "greedy-semantic": ["sim", "mapper", "vlm_gateway", "hsg", "planner"]}
 
 
 async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps: int,

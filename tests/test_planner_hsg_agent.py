@@ -14,6 +14,7 @@ from services.hsg.graph import HsgBuilder
 from services.hsg.service import graph_message, object_view
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
+from services.planner.greedy_agent import GreedySemanticAgent
 from services.planner.hsg_agent import HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 from services.vlm_gateway.backends.offline import OfflineBackend
@@ -65,3 +66,30 @@ def test_the_same_seed_gives_the_same_choice():
     second, state2 = setup("armchair", pose_x=6.0)
     assert first.act(state).action == second.act(state2).action
     assert first.choice == second.choice and first.m.frontier_id == second.m.frontier_id
+
+
+def greedy_setup(target: str, pose_x: float):
+    agent, state = setup(target, pose_x=pose_x)
+    greedy = GreedySemanticAgent(target, HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0)))
+    greedy.set_graph(agent.view)
+    greedy.priors = dict(agent.priors)
+    return greedy, state
+
+
+def test_greedy_semantic_takes_the_frontier_of_the_highest_prior_not_the_nearest():
+    greedy, state = greedy_setup("armchair", pose_x=4.0)   # in the bedroom, by the door
+    view = greedy.view
+    values = {f.id: greedy.frontier_value(view, f) for f in state.frontiers}
+    assert values[2] > values[1] and values[3] > values[1]   # living room above bedroom
+    decision = greedy.act(state)
+    assert decision.reason == "explore" and greedy.choice[0] == "visit_frontier"
+    best = max(values.values())
+    assert values[greedy.m.frontier_id] >= best - greedy.gs.tie_margin
+    assert greedy.m.frontier_id in (2, 3)
+
+
+def test_greedy_semantic_without_priors_is_the_nearest_frontier():
+    greedy, state = greedy_setup("armchair", pose_x=4.0)
+    greedy.priors.clear()                     # the gateway has not answered: all fallback
+    greedy.act(state)
+    assert greedy.m.frontier_id == 1

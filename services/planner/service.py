@@ -5,7 +5,9 @@
 - ``agent: fbe`` acts on every ``mapper/update`` (the map of step t) and never reads
   ground truth; the target comes from ``sim/@rpc/episode_info``.
 - ``agent: hsg`` (the paper's, :mod:`.hsg_agent`) acts like ``fbe`` but chooses frontiers
-  by Alg. 1 on the latest ``hsg/graph``. At the steps where the hsg service rebuilds
+  by Alg. 1 on the latest ``hsg/graph``; ``agent: greedy-semantic``
+  (:mod:`.greedy_agent`, the VLFM-like baseline) takes the frontier of the highest prior on the
+  same graph and priors, with no lookahead. At the steps where the hsg service rebuilds
   (every ``graph_every`` map updates) it waits for that step's graph, at most
   ``graph_wait_s``, and asks the gateway for the priors of new descriptions, waiting at
   most ``prior_wait_s``: lockstep runs are reproducible, and a slow service or model only
@@ -36,13 +38,15 @@ from hsgnav.runtime.node import Node, RpcError
 from hsgnav.runtime.service import Service, service_main
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
+from services.planner.greedy_agent import GreedySemanticAgent
 from services.planner.hsg_agent import HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 from services.planner.oracle import OracleAgent
 
 log = logging.getLogger(__name__)
 
-AGENTS = ("oracle", "fbe", "hsg")
+AGENTS = ("oracle", "fbe", "hsg", "greedy-semantic")
+GRAPH_AGENTS = ("hsg", "greedy-semantic")   # they read hsg/graph and the gateway's priors
 
 
 class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
@@ -87,7 +91,7 @@ class PlannerService(Service[PlannerConfig]):
             self._inputs = node.subscribe(channel("sim.observation"))
         else:
             self._inputs = node.subscribe(channel("mapper.update"))
-        if self.config.agent == "hsg":
+        if self.config.agent in GRAPH_AGENTS:
             self._graphs = node.subscribe(channel("hsg.graph"))
             self._gateway = GatewayClient(node, deadline_s=self.config.prior_wait_s)
 
@@ -147,9 +151,10 @@ class PlannerService(Service[PlannerConfig]):
                                            EpisodeInfoRequest(episode_uid=uid), timeout)
             fbe = FbeSettings(approach_distance_m=self.config.approach_distance_m,
                               min_target_score=self.config.min_target_score)
-            if self.config.agent == "hsg":
+            if self.config.agent in GRAPH_AGENTS:
                 c = self.config
-                self._fbe = HsgAgent(info.object_category, HsgAgentSettings(
+                agent_class = HsgAgent if c.agent == "hsg" else GreedySemanticAgent
+                self._fbe = agent_class(info.object_category, HsgAgentSettings(
                     fbe=fbe, horizon=c.horizon, levels=c.levels, evidence=c.evidence,
                     num_sims=c.num_sims, seed=c.seed))
                 self._target_text = info.instance_text or info.object_category
