@@ -96,10 +96,12 @@ def test_map_updates_in_a_graph_out_then_captions_and_summaries(run, tmp_path):
             assert {e.kind for e in graph.edges} == {"intra", "inter"}
             raster = graph.zone_raster.to_numpy()
             assert raster.shape == (50, 100) and (raster >= 0).sum() > 1000
-            described = await next_graph(graphs, described=True)
+            # The snapshot waited for its captions and summaries (describe_wait_s): the
+            # first publication already carries them.
+            described = graph
             zones = [n for n in described.nodes if n.layer == "zone"]
             assert all(z.description_source == "offline" for z in zones)
-            assert described.version > graph.version and described.step == 0
+            assert described.version == 1 and described.step == 0
             regions = [n for n in described.nodes if n.layer == "region"]
             assert any("bed" in r.description for r in regions)
             snap = await node.request(channel("hsg.snapshot"), m.SceneGraphRequest(), 5)
@@ -129,12 +131,15 @@ def test_a_gateway_that_never_answers_does_not_delay_the_graph(run, tmp_path):
         silent = Silent()
         for name in ("embed", "caption", "summarize"):
             node.serve(channel(f"vlm_gateway.{name}"), silent, concurrency=8)
-        hsg, _, graphs, pub = await start_hsg(node, tmp_path, embed_wait_s=0.5)
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, embed_wait_s=0.5,
+                                              describe_wait_s=0.5)
         try:
             start = time.monotonic()
             await pub.put(update("e2", 0, OBJECTS, full=True))
             graph = await next_graph(graphs, step=0)
-            assert time.monotonic() - start < 2.0  # 0.5 s of embedding wait at most
+            # 0.5 s of embedding wait and 0.5 s of description wait at most
+            assert time.monotonic() - start < 2.5
+            assert hsg.node.counters.get("hsg.descriptions_late", 0) >= 1
             zones = [n for n in graph.nodes if n.layer == "zone"]
             assert zones and all(z.description_source == "composed" for z in zones)
             assert all(z.description.startswith("zone with") for z in zones)
@@ -222,5 +227,27 @@ def test_a_new_run_of_an_episode_uid_does_not_resume_an_old_state(run, tmp_path)
             assert fresh.latest is not None and fresh.latest.version == first.version
         finally:
             await hsg.stop()
+            await node.close()
+    run(main())
+
+
+def test_with_no_describe_wait_the_graph_goes_out_first_and_again_once_described(run, tmp_path):
+    async def main():
+        node = await open_node()
+        gateway = GatewayService(GatewayConfig(robot=node.robot, cache_path=""))
+        await start_service(gateway, node)
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, update_every=5,
+                                              describe_wait_s=0.0)
+        try:
+            await pub.put(update("e1", 0, OBJECTS, full=True))
+            graph = await next_graph(graphs, step=0)
+            assert graph.version == 1
+            assert any(n.description_source == "composed" for n in graph.nodes
+                       if n.layer == "zone")
+            described = await next_graph(graphs, described=True)
+            assert described.version > graph.version and described.step == 0
+        finally:
+            await hsg.stop()
+            await gateway.stop()
             await node.close()
     run(main())

@@ -11,10 +11,14 @@ The gateway is never waited on past a bound:
   (so lockstep runs are reproducible when the gateway is up); late ones are folded into
   the next rebuild, missing ones count as no semantic term (a factor of 1);
 - zone captions (``caption`` on the keyframe that shows most of the zone's objects, plus
-  the objects) and region summaries (``summarize`` of the zones' descriptions) run as
-  background tasks; until they answer, a node carries its composed description. When they
-  answer, the snapshot is published again with the same step and a higher version, and a
-  caption's embedding becomes the zone's e_i for the region clustering.
+  the objects) and then region summaries (``summarize`` of the zones' descriptions) are
+  asked for after each rebuild, and the snapshot waits for them at most
+  ``describe_wait_s`` in all (so that, with the gateway up, the same episode gives the same
+  graphs). Late ones go on in the background; until they answer, a node carries its
+  composed description, and when they answer the snapshot is published again with the
+  same step and a higher version. A caption's embedding becomes the zone's e_i for the
+  region clustering. ``describe_wait_s: 0`` publishes at once and describes in the
+  background only.
 
 Snapshots persist under ``state_dir/{episode_uid}/`` (the latest graph and the builder's
 ids, descriptions and embeddings), so a restarted hsg continues an episode with the same
@@ -78,6 +82,7 @@ class HsgConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     describe: bool = True              # zone captions and region summaries from the gateway
     embed_wait_s: float = 2.0          # the most a rebuild waits for embeddings
     gateway_deadline_s: float = 20.0   # deadline of caption / summarize requests
+    describe_wait_s: float = 2.0       # the most a snapshot waits for its descriptions
     max_description_tasks: int = 8
     state_dir: str = "runs/hsg"        # "" keeps nothing on disk
     picture: bool = True               # state_dir/{episode}/graph.png after every rebuild
@@ -140,6 +145,7 @@ class HsgService(Service[HsgConfig]):
         self._describing: dict[str, asyncio.Task] = {}
         self._recording = None
         self._republish_task: asyncio.Task | None = None
+        self._holding = False
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -219,8 +225,10 @@ class HsgService(Service[HsgConfig]):
                                         update.cell_m, objects, update.step)
         processing_ms = (time.perf_counter() - start) * 1000.0
         self.node.count("hsg.updates")
+        if self.config.describe and self.config.describe_wait_s > 0:
+            await self._describe_before_publishing(state)
         await self._publish(state, processing_ms)
-        if self.config.describe:
+        if self.config.describe and self.config.describe_wait_s <= 0:
             self._describe(state)
         await self._draw(update, state)
 
@@ -284,6 +292,25 @@ class HsgService(Service[HsgConfig]):
             self._text_vectors[text] = np.array(vector, np.float32)
 
     # --- descriptions --------------------------------------------------------------------
+    async def _describe_before_publishing(self, state: HsgState) -> None:
+        """Captions, then summaries (which read the captions), waited for at most
+        ``describe_wait_s`` together; what answers in time is in the next publication."""
+        deadline = asyncio.get_running_loop().time() + self.config.describe_wait_s
+        self._holding = True
+        try:
+            for layer, describe in (("zone", self._caption_zone),
+                                    ("region", self._summarize_region)):
+                for node_id in self.builder.stale(layer):
+                    self._spawn_description(node_id, describe(state, node_id))
+                pending = set(self._describing.values())
+                remaining = deadline - asyncio.get_running_loop().time()
+                if pending and remaining > 0:
+                    await asyncio.wait(pending, timeout=remaining)
+                if any(not t.done() for t in pending):
+                    self.node.count("hsg.descriptions_late")
+        finally:
+            self._holding = False
+
     def _describe(self, state: HsgState) -> None:
         for zone_id in self.builder.stale("zone"):
             self._spawn_description(zone_id, self._caption_zone(state, zone_id))
@@ -355,6 +382,8 @@ class HsgService(Service[HsgConfig]):
     async def _republish(self) -> None:
         """Publish the current graph again with the descriptions that came in; answers that
         land within ``REPUBLISH_DELAY_S`` of each other share one publication."""
+        if self._holding:
+            return   # a publication is about to go out with this description in it
         if self._republish_task is not None and not self._republish_task.done():
             return
         self._republish_task = asyncio.ensure_future(self._republish_later())
