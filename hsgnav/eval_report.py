@@ -1,0 +1,533 @@
+"""The evaluation report over finished runs: tables with 95 % intervals and PNG figures.
+
+A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detector",
+"settings"}``) and ``episodes.jsonl`` (``hsgnav.report.write_results``). From all of them
+:func:`write_eval_report` writes ``OUT/report.md`` with
+
+* Table 1: n, SR, SPL, SoftSPL, DTG per run, over all episodes and over d0 > 10 m;
+* paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy``)
+  on the episodes both have, with a paired bootstrap 95 % interval;
+* Table 3: the ``hsg`` runs (ablations) on d0 > 10 m, with the settings that differ from
+  the first ``hsg`` run;
+* the level × horizon curve (Fig. 4) when ``hsg`` runs differ only in ``horizon`` and
+  ``levels``;
+* failure categories (``hsgnav.metrics.failure_category``) per run, and per episode in
+  ``failures.csv``;
+
+and ``table1.png``, ``failures.png`` and (when it applies) ``curve.png`` beside it.
+``python -m hsgnav.eval_report OUT`` rewrites all of it from the run directories.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import msgspec
+import numpy as np
+
+from hsgnav.contracts.messages import EpisodeMetrics
+from hsgnav.metrics import (
+    CATEGORIES,
+    LONG_EPISODE_D0_M,
+    failure_category,
+    failure_counts,
+    mean_ci95,
+    summarize,
+)
+from hsgnav.report import markdown_table
+
+BASELINE_AGENTS = ("fbe", "greedy")
+CURVE_KEYS = ("horizon", "levels")
+BOOTSTRAP_RESAMPLES = 2000
+BOOTSTRAP_SEED = 0
+SUBSETS = (("all", "overall"), (f"d0 > {LONG_EPISODE_D0_M:g} m", "long_d0_gt_10m"))
+
+
+@dataclass(frozen=True)
+class Run:
+    """One run directory: what ran, and the metrics of its finished episodes.
+
+    ``episode_ids``: every line of ``episodes.jsonl`` in order, errors included;
+    ``error_list``: (episode id, error) of the episodes without metrics;
+    ``episodes``: episode id -> the episode's dict as written (scene, target, ...).
+    """
+
+    name: str
+    agent: str
+    detector: str
+    settings: Mapping[str, Any]
+    metrics: Sequence[EpisodeMetrics]
+    errors: int = 0
+    episode_ids: Sequence[str] = ()
+    error_list: Sequence[tuple[str, str]] = ()
+    episodes: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+    def by_episode(self) -> dict[str, EpisodeMetrics]:
+        """Episode id -> metrics (the first line of an id counts)."""
+        out: dict[str, EpisodeMetrics] = {}
+        for m in self.metrics:
+            out.setdefault(m.episode_id, m)
+        return out
+
+
+# --- loading -----------------------------------------------------------------------------
+
+def load_run(run_dir: Path) -> Run:
+    """``run_dir/run.json`` and ``run_dir/episodes.jsonl`` (absent: no episodes yet)."""
+    meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    metrics: list[EpisodeMetrics] = []
+    ids: list[str] = []
+    error_list: list[tuple[str, str]] = []
+    episodes: dict[str, Mapping[str, Any]] = {}
+    path = run_dir / "episodes.jsonl"
+    lines = path.read_text(encoding="utf-8").splitlines() if path.is_file() else []
+    for i, line in enumerate(lines):
+        if not line.strip():
+            continue
+        row = json.loads(line)
+        ep = row.get("episode") or {}
+        ep_id = str(ep.get("episode_id", f"line{i + 1}"))
+        ids.append(ep_id)
+        episodes.setdefault(ep_id, ep)
+        if row.get("metrics") is None:
+            error_list.append((ep_id, str(row.get("error") or "no metrics")))
+        else:
+            metrics.append(msgspec.convert(row["metrics"], EpisodeMetrics))
+    return Run(name=str(meta.get("name") or run_dir.name), agent=str(meta.get("agent", "?")),
+               detector=str(meta.get("detector", "?")),
+               settings=dict(meta.get("settings") or {}), metrics=tuple(metrics),
+               errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
+               episodes=episodes)
+
+
+def load_runs(out_dir: Path) -> list[Run]:
+    """Every ``out_dir/<name>/`` with a ``run.json``, in the order of the names."""
+    out_dir = Path(out_dir)
+    return [load_run(d) for d in sorted(out_dir.iterdir())
+            if d.is_dir() and (d / "run.json").is_file()]
+
+
+# --- statistics --------------------------------------------------------------------------
+
+def _long(items: Sequence[EpisodeMetrics]) -> list[EpisodeMetrics]:
+    return [m for m in items if m.d0_m > LONG_EPISODE_D0_M]
+
+
+def _fmt(stat: Mapping[str, Any], scale: float = 1.0, digits: int = 3) -> str:
+    if stat["mean"] is None:
+        return "-"
+    text = f"{stat['mean'] * scale:.{digits}f}"
+    if stat["ci95"] is not None:
+        lo, hi = stat["ci95"]
+        text += f" [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
+    return text
+
+
+def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES,
+                     seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
+    """Mean of per-episode differences and its 95 % percentile interval over
+    ``resamples`` resamples of the episodes (``numpy.random.default_rng(seed)``);
+    ``ci95`` None below two episodes."""
+    d = np.asarray(list(diffs), dtype=float)
+    if d.size == 0:
+        return {"mean": None, "ci95": None, "n": 0}
+    mean = float(d.mean())
+    if d.size < 2:
+        return {"mean": mean, "ci95": None, "n": 1}
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, d.size, size=(resamples, d.size))
+    boot = d[idx].mean(axis=1)
+    lo, hi = np.percentile(boot, [2.5, 97.5])
+    return {"mean": mean, "ci95": [float(lo), float(hi)], "n": int(d.size)}
+
+
+def paired_differences(a: Run, b: Run) -> dict[str, dict[str, Any]]:
+    """``a`` minus ``b`` on their common episodes: SR in percentage points and SPL, over
+    all common episodes and the long ones (d0 of ``a``)."""
+    ma, mb = a.by_episode(), b.by_episode()
+    common = [e for e in ma if e in mb]
+    out = {}
+    for _, key in SUBSETS:
+        ids = common if key == "overall" else [
+            e for e in common if ma[e].d0_m > LONG_EPISODE_D0_M]
+        out[key] = {
+            "n": len(ids),
+            "SR_pp": paired_bootstrap([100.0 * (float(ma[e].success) - float(mb[e].success))
+                                       for e in ids]),
+            "SPL": paired_bootstrap([ma[e].spl - mb[e].spl for e in ids]),
+        }
+    return out
+
+
+def _verdict(diff: Mapping[str, Any]) -> str:
+    ahead, behind = [], []
+    for label, key in (("SR", "SR_pp"), ("SPL", "SPL")):
+        ci = diff[key]["ci95"]
+        if ci is None:
+            continue
+        if ci[0] > 0:
+            ahead.append(label)
+        elif ci[1] < 0:
+            behind.append(label)
+    if diff["n"] < 2:
+        return "-"
+    parts = []
+    if ahead:
+        parts.append("hsg ahead on " + "+".join(ahead))
+    if behind:
+        parts.append("baseline ahead on " + "+".join(behind))
+    return "; ".join(parts) or "no clear difference"
+
+
+def _settings_text(settings: Mapping[str, Any]) -> str:
+    return ", ".join(f"{k}={v}" for k, v in sorted(settings.items())) or "-"
+
+
+def _settings_diff(run: Run, ref: Run) -> str:
+    keys = sorted(set(run.settings) | set(ref.settings))
+    parts = [f"{k}={run.settings.get(k, '-')}" for k in keys
+             if run.settings.get(k, "-") != ref.settings.get(k, "-")]
+    if run.detector != ref.detector:
+        parts.insert(0, f"detector={run.detector}")
+    return ", ".join(parts)
+
+
+def _sort_key(value: Any) -> tuple:
+    if isinstance(value, bool):
+        return (1, str(value))
+    if isinstance(value, int | float):
+        return (0, float(value))
+    try:
+        return (0, float(value))
+    except (TypeError, ValueError):
+        return (1, str(value))
+
+
+def curve_runs(runs: Sequence[Run]) -> list[Run]:
+    """The largest set of ``hsg`` runs that have a ``horizon`` and differ only in
+    ``horizon`` and ``levels`` (and not in the detector), at least two distinct
+    (horizon, levels) pairs; [] if there is none."""
+    groups: dict[str, list[Run]] = {}
+    for r in runs:
+        if r.agent != "hsg" or "horizon" not in r.settings:
+            continue
+        rest = {k: v for k, v in r.settings.items() if k not in CURVE_KEYS}
+        key = json.dumps([r.detector, rest], sort_keys=True, default=str)
+        groups.setdefault(key, []).append(r)
+    best: list[Run] = []
+    for group in groups.values():
+        pairs = {(str(r.settings.get("horizon")), str(r.settings.get("levels", "-")))
+                 for r in group}
+        if len(pairs) >= 2 and len(group) > len(best):
+            best = group
+    return best
+
+
+# --- the report --------------------------------------------------------------------------
+
+TABLE1_HEADER = ("run", "agent", "detector", "n", "errors", "SR %", "SPL", "SoftSPL", "DTG m")
+
+
+def _table1(runs: Sequence[Run], summaries: Sequence[dict]) -> list[str]:
+    lines = []
+    for subset, key in SUBSETS:
+        rows = []
+        for r, s in zip(runs, summaries, strict=True):
+            b = s[key]
+            rows.append((r.name, r.agent, r.detector, str(b["count"]),
+                         str(r.errors) if key == "overall" else "",
+                         _fmt(b["SR"], 100, 1), _fmt(b["SPL"]), _fmt(b["SoftSPL"]),
+                         _fmt(b["DTG_m"], 1, 2)))
+        lines += [f"### Episodes: {subset}", "", markdown_table(TABLE1_HEADER, rows), ""]
+    return lines
+
+
+def _paired_section(runs: Sequence[Run]) -> list[str]:
+    hsg = [r for r in runs if r.agent == "hsg"]
+    base = [r for r in runs if r.agent in BASELINE_AGENTS]
+    lines = ["## Paired differences (hsg − baseline)", ""]
+    if not hsg or not base:
+        return lines + ["No pair of an hsg run and a baseline run (fbe, greedy).", ""]
+    lines += [f"Mean per-episode difference on the episodes both runs finished, with a "
+              f"95 % paired bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the "
+              f"episodes, seed {BOOTSTRAP_SEED}). SR in percentage points.", ""]
+    rows = []
+    for a in hsg:
+        for b in base:
+            diffs = paired_differences(a, b)
+            for subset, key in SUBSETS:
+                d = diffs[key]
+                rows.append((a.name, b.name, subset, str(d["n"]), _fmt(d["SR_pp"], 1, 1),
+                             _fmt(d["SPL"]), _verdict(d)))
+    header = ("hsg run", "baseline run", "subset", "n common", "ΔSR pp", "ΔSPL", "verdict")
+    return lines + [markdown_table(header, rows), ""]
+
+
+def _table3(runs: Sequence[Run]) -> list[str]:
+    hsg = [r for r in runs if r.agent == "hsg"]
+    lines = [f"## Table 3: ablations (hsg, d0 > {LONG_EPISODE_D0_M:g} m)", ""]
+    if not hsg:
+        return lines + ["No hsg run.", ""]
+    ref = hsg[0]
+    lines += [f"Settings that differ from the first hsg run, `{ref.name}` "
+              f"({ref.detector} detector; {_settings_text(ref.settings)}).", ""]
+    rows = []
+    for r in hsg:
+        b = summarize(list(r.metrics))["long_d0_gt_10m"]
+        diff = "(reference)" if r is ref else (_settings_diff(r, ref) or "(same)")
+        rows.append((r.name, diff, str(b["count"]), _fmt(b["SR"], 100, 1), _fmt(b["SPL"]),
+                     _fmt(b["SoftSPL"]), _fmt(b["DTG_m"], 1, 2)))
+    header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m")
+    return lines + [markdown_table(header, rows), ""]
+
+
+def _curve_points(group: Sequence[Run]) -> list[dict[str, Any]]:
+    points = []
+    for r in group:
+        long_items = _long(r.metrics)
+        points.append({"run": r.name, "H": r.settings.get("horizon"),
+                       "L": r.settings.get("levels", "-"), "n": len(long_items),
+                       "SR": mean_ci95(float(m.success) for m in long_items),
+                       "SPL": mean_ci95(m.spl for m in long_items)})
+    points.sort(key=lambda p: (_sort_key(p["L"]), _sort_key(p["H"])))
+    return points
+
+
+def _curve_section(points: Sequence[dict[str, Any]], png: str | None) -> list[str]:
+    lines = [f"## Level × horizon (Fig. 4; hsg, d0 > {LONG_EPISODE_D0_M:g} m)", ""]
+    if not points:
+        return lines + ["No hsg runs that differ only in horizon and levels.", ""]
+    rows = [(str(p["L"]), str(p["H"]), p["run"], str(p["n"]), _fmt(p["SR"], 100, 1),
+             _fmt(p["SPL"])) for p in points]
+    lines += [markdown_table(("L", "H", "run", "n", "SR %", "SPL"), rows), ""]
+    if png:
+        lines += [f"![SR and SPL against the horizon]({png})", ""]
+    return lines
+
+
+FAILURE_COLUMNS = (*CATEGORIES, "budget_exhausted")
+
+
+def _failure_section(runs: Sequence[Run]) -> list[str]:
+    lines = ["## Failure categories", "",
+             "One category per episode, the first that holds: success; wrong_stop (stop "
+             "called, not a success); unknown (metrics from before the failure fields); "
+             "stuck (not stopped, the last >= 100 steps within 1 m of one point); "
+             "seen_not_reached (a goal object was in view); never_seen. budget_exhausted "
+             "(the step budget ran out) overlaps them. Per episode: `failures.csv`.", ""]
+    rows = []
+    for r in runs:
+        for subset, key in SUBSETS:
+            items = list(r.metrics) if key == "overall" else _long(r.metrics)
+            counts = failure_counts(items)
+            rows.append((r.name, subset, str(len(items)),
+                         *(str(counts[c]) for c in FAILURE_COLUMNS),
+                         str(r.errors) if key == "overall" else ""))
+    header = ("run", "subset", "n", *FAILURE_COLUMNS, "errors")
+    return lines + [markdown_table(header, rows), ""]
+
+
+def write_failures_csv(path: Path, runs: Sequence[Run]) -> None:
+    """One row per episode (of any run): id, scene, target, d0 and each run's category
+    (``error`` for an episode without metrics, empty where the run lacks it)."""
+    order: list[str] = []
+    info: dict[str, tuple[str, str, str]] = {}
+    for r in runs:
+        by_id = r.by_episode()
+        for e in r.episode_ids:
+            if e not in info:
+                order.append(e)
+                info[e] = ("", "", "")
+            if not info[e][2] and e in by_id:
+                m = by_id[e]
+                info[e] = (m.scene_id, m.object_category, f"{m.d0_m:.2f}")
+            elif not info[e][0]:
+                ep = r.episodes.get(e, {})
+                info[e] = (str(ep.get("scene_id", "")), str(ep.get("object_category", "")),
+                           "")
+    cats = []
+    for r in runs:
+        by_id = r.by_episode()
+        errs = {e for e, _ in r.error_list}
+        cats.append({e: failure_category(m) for e, m in by_id.items()}
+                    | {e: "error" for e in errs if e not in by_id})
+    with path.open("w", encoding="utf-8", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(["episode", "scene", "target", "d0_m", *(r.name for r in runs)])
+        for e in order:
+            w.writerow([e, *info[e], *(c.get(e, "") for c in cats)])
+
+
+def _errors_section(runs: Sequence[Run]) -> list[str]:
+    failed = [r for r in runs if r.errors]
+    if not failed:
+        return []
+    lines = ["## Errors", "", "Episodes without metrics (left out of every table):", ""]
+    for r in failed:
+        shown = "; ".join(f"{e}: {msg}" for e, msg in r.error_list[:5])
+        more = f" (and {r.errors - 5} more)" if r.errors > 5 else ""
+        lines.append(f"- `{r.name}`: {r.errors} — {shown}{more}")
+    return lines + [""]
+
+
+def write_eval_report(out_dir: Path, runs: list[Run] | None = None) -> Path:
+    """``out_dir/report.md`` (+ ``failures.csv`` and the PNGs) over ``runs``, by default
+    every run directory under ``out_dir`` (:func:`load_runs`); returns the report path."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if runs is None:
+        runs = load_runs(out_dir)
+    summaries = [summarize(list(r.metrics)) for r in runs]
+    lines = ["# Evaluation report", ""]
+    if not runs:
+        lines += ["No runs (no `<name>/run.json` here).", ""]
+        path = out_dir / "report.md"
+        path.write_text("\n".join(lines), encoding="utf-8")
+        return path
+    run_rows = [(r.name, r.agent, r.detector, _settings_text(r.settings),
+                 str(len(r.episode_ids)), str(r.errors)) for r in runs]
+    lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
+                                             "episodes", "errors"), run_rows), ""]
+    lines += ["## Table 1: results", "",
+              "Means with 95 % intervals (normal approximation), episodes with metrics only.",
+              ""]
+    lines += _table1(runs, summaries)
+    plot_table1(out_dir / "table1.png", runs, summaries)
+    lines += ["![SR and SPL per run](table1.png)", ""]
+    lines += _paired_section(runs)
+    lines += _table3(runs)
+    group = curve_runs(runs)
+    points = _curve_points(group) if group else []
+    png = None
+    if points and any(p["n"] for p in points):
+        plot_curve(out_dir / "curve.png", points)
+        png = "curve.png"
+    lines += _curve_section(points, png)
+    lines += _failure_section(runs)
+    write_failures_csv(out_dir / "failures.csv", runs)
+    plot_failures(out_dir / "failures.png", runs)
+    lines += ["![Failure categories per run](failures.png)", ""]
+    lines += _errors_section(runs)
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines), encoding="utf-8")
+    return path
+
+
+# --- figures (matplotlib imported here only) ---------------------------------------------
+
+def _figure(width_in: float, height_in: float):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(width_in, height_in), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _bar_value(stat: Mapping[str, Any], scale: float) -> tuple[float, float, float]:
+    """Height and the lower/upper error lengths (NaN/0 where missing), the interval
+    clipped to [0, scale] (SR and SPL are shares)."""
+    if stat["mean"] is None:
+        return float("nan"), 0.0, 0.0
+    mean = stat["mean"] * scale
+    if stat["ci95"] is None or not np.isfinite(mean):
+        return mean, 0.0, 0.0
+    lo, hi = (min(max(v * scale, 0.0), scale) for v in stat["ci95"])
+    return mean, max(0.0, mean - lo), max(0.0, hi - mean)
+
+
+def plot_table1(path: Path, runs: Sequence[Run], summaries: Sequence[dict]) -> None:
+    """Grouped bars: SR % and SPL per run, all episodes and d0 > 10 m, 95 % CI bars."""
+    fig = _figure(max(6.0, 1.2 * len(runs) + 3), 4.0)
+    axes = fig.subplots(1, 2)
+    x = np.arange(len(runs))
+    width = 0.38
+    for ax, (metric, scale, label) in zip(axes, (("SR", 100.0, "SR %"), ("SPL", 1.0, "SPL")),
+                                          strict=True):
+        for j, (subset, key) in enumerate(SUBSETS):
+            vals = [_bar_value(s[key][metric], scale) for s in summaries]
+            heights = [v[0] for v in vals]
+            err = np.array([[v[1] for v in vals], [v[2] for v in vals]])
+            ax.bar(x + (j - 0.5) * width, heights, width, yerr=err, capsize=3, label=subset)
+        ax.set_xticks(x, [r.name for r in runs], rotation=30, ha="right", fontsize=8)
+        ax.set_ylabel(label)
+        ax.set_ylim(0, 100 * 1.05 if metric == "SR" else 1.05)
+        ax.set_title(label)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_failures(path: Path, runs: Sequence[Run]) -> None:
+    """Stacked bars of the failure categories (episode counts) per run."""
+    fig = _figure(max(6.0, 0.9 * len(runs) + 4), 4.0)
+    ax = fig.subplots()
+    x = np.arange(len(runs))
+    counts = [failure_counts(r.metrics) for r in runs]
+    bottom = np.zeros(len(runs))
+    for cat in CATEGORIES:
+        h = np.array([c[cat] for c in counts], dtype=float)
+        if cat == "unknown" and not h.any():
+            continue
+        ax.bar(x, h, 0.6, bottom=bottom, label=cat)
+        bottom += h
+    errors = np.array([r.errors for r in runs], dtype=float)
+    if errors.any():
+        ax.bar(x, errors, 0.6, bottom=bottom, label="error", color="black")
+    ax.set_xticks(x, [r.name for r in runs], rotation=30, ha="right", fontsize=8)
+    ax.set_ylabel("episodes")
+    ax.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.0, 0.5))
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_curve(path: Path, points: Sequence[dict[str, Any]]) -> None:
+    """SR % and SPL against the horizon H, one line per level count L (95 % CI bars)."""
+    fig = _figure(9.0, 4.0)
+    axes = fig.subplots(1, 2)
+    levels: dict[str, list[dict[str, Any]]] = {}
+    for p in points:
+        levels.setdefault(str(p["L"]), []).append(p)
+    hs = sorted({p["H"] for p in points}, key=_sort_key)
+    pos = {h: i for i, h in enumerate(hs)}
+    numeric = all(_sort_key(h)[0] == 0 for h in hs)
+    for ax, (metric, scale, label) in zip(axes, (("SR", 100.0, "SR %"), ("SPL", 1.0, "SPL")),
+                                          strict=True):
+        for lvl, pts in levels.items():
+            xs = [float(p["H"]) if numeric else pos[p["H"]] for p in pts]
+            vals = [_bar_value(p[metric], scale) for p in pts]
+            ax.errorbar(xs, [v[0] for v in vals],
+                        yerr=np.array([[v[1] for v in vals], [v[2] for v in vals]]),
+                        marker="o", capsize=3, label=f"L = {lvl}")
+        ax.set_xticks([float(h) for h in hs] if numeric else range(len(hs)),
+                      [str(h) for h in hs])
+        ax.set_ylim(-0.03 * scale, 1.05 * scale)
+        ax.set_xlabel("horizon H")
+        ax.set_ylabel(label)
+        ax.set_title(f"{label}, d0 > {LONG_EPISODE_D0_M:g} m")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(
+        prog="python -m hsgnav.eval_report",
+        description="Rewrite OUT/report.md (tables, failures.csv, PNGs) from the run "
+                    "directories OUT/<name>/{run.json,episodes.jsonl}.")
+    parser.add_argument("out", type=Path, help="the evaluation's output folder")
+    args = parser.parse_args(argv)
+    if not args.out.is_dir():
+        parser.error(f"{args.out} is not a folder")
+    print(write_eval_report(args.out))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

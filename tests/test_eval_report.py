@@ -1,0 +1,184 @@
+"""The evaluation report over fake run directories: numbers, paired differences, figures."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import cv2
+import msgspec
+import pytest
+
+from hsgnav.eval_report import load_runs, main, paired_bootstrap, write_eval_report
+from hsgnav.metrics import episode_metrics
+
+D0 = {"e0": 12.0, "e1": 15.0, "e2": 4.0, "e3": 6.0, "e4": 5.0, "e5": 7.0}
+
+
+def outcome(ep: str, kind: str, path_factor: float = 1.0) -> dict:
+    """Metrics of one episode: success | wrong_stop | stuck | seen | never (+ old: no
+    failure fields, as before they existed)."""
+    d0 = D0[ep]
+    stop = kind in ("success", "wrong_stop")
+    m = episode_metrics(
+        episode_uid=f"{ep}.1", episode_id=ep, scene_id="two_rooms", object_category="bed",
+        stop_called=stop, d0_m=d0, dtg_m=0.05 if kind == "success" else 3.0,
+        path_length_m=d0 * path_factor, steps=40 if stop else 500, collisions=0,
+        target_seen_step=7 if kind in ("seen", "stuck", "success") else -1,
+        min_dtg_m=0.05 if kind == "success" else 2.0,
+        stalled_steps=150 if kind == "stuck" else 10,
+        end_reason="stop" if stop else "max_steps", max_steps=500)
+    return msgspec.to_builtins(m)
+
+
+def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, str],
+              errors: tuple[str, ...] = (), old: tuple[str, ...] = ()) -> None:
+    d = root / name
+    d.mkdir()
+    (d / "run.json").write_text(json.dumps({"name": name, "agent": agent,
+                                            "detector": "noisy", "settings": settings}))
+    lines = []
+    for ep, kind in episodes.items():
+        factor = 2.0 if (agent == "fbe" and ep == "e0") else 1.0
+        metrics = outcome(ep, kind, factor)
+        if ep in old:
+            for key in ("target_seen_step", "min_dtg_m", "stalled_steps", "end_reason",
+                        "max_steps"):
+                del metrics[key]
+        lines.append({"agent": agent, "episode": {"episode_id": ep, "scene_id": "two_rooms",
+                                                  "object_category": "bed"},
+                      "wall_s": 1.0, "error": None, "metrics": metrics})
+    for ep in errors:
+        lines.append({"agent": agent, "episode": {"episode_id": ep, "scene_id": "two_rooms",
+                                                  "object_category": "bed"},
+                      "wall_s": 0.1, "error": "timeout: no episode_status", "metrics": None})
+    (d / "episodes.jsonl").write_text("".join(json.dumps(x) + "\n" for x in lines))
+
+
+def section(text: str, title: str) -> str:
+    """The part of the report under the ``## {title}...`` heading."""
+    return next(part for part in text.split("\n## ") if part.startswith(title))
+
+
+def table_rows(text: str, first_cell: str) -> list[list[str]]:
+    rows = []
+    for line in text.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if line.startswith("|") and cells[0] == first_cell:
+            rows.append(cells)
+    return rows
+
+
+@pytest.fixture
+def four_runs(tmp_path):
+    write_run(tmp_path, "fbe", "fbe", {},
+              {"e0": "success", "e1": "wrong_stop", "e2": "stuck", "e3": "never",
+               "e4": "success"}, errors=("e5",))
+    write_run(tmp_path, "hsg_a", "hsg", {"horizon": 2, "levels": 2, "prior": "llm"},
+              {"e0": "success", "e1": "success", "e2": "success", "e3": "seen"})
+    write_run(tmp_path, "hsg_b", "hsg", {"horizon": 4, "levels": 2, "prior": "llm"},
+              {"e0": "success", "e1": "never", "e2": "success", "e3": "seen"})
+    write_run(tmp_path, "hsg_c", "hsg", {"horizon": 4, "levels": 3, "prior": "llm"},
+              {"e0": "wrong_stop", "e1": "never", "e2": "success", "e3": "seen"},
+              old=("e3",))
+    return tmp_path
+
+
+def test_report_tables_hold_the_hand_computed_numbers(four_runs):
+    runs = load_runs(four_runs)
+    assert [r.name for r in runs] == ["fbe", "hsg_a", "hsg_b", "hsg_c"]
+    assert runs[0].errors == 1 and len(runs[0].metrics) == 5
+    assert runs[0].episode_ids == ("e0", "e1", "e2", "e3", "e4", "e5")
+    path = write_eval_report(four_runs)
+    assert path == four_runs / "report.md"
+    report = path.read_text()
+    text = section(report, "Table 1")
+
+    # Table 1: hsg_a has 3 of 4 successes, each on the shortest path (SPL 1)
+    hsg_a = table_rows(text, "hsg_a")
+    overall, long_ = hsg_a[0], hsg_a[1]
+    assert overall[3] == "4" and overall[5].startswith("75.0 [") and overall[6].startswith(
+        "0.750 [")
+    assert long_[3] == "2" and long_[5] == "100.0 [100.0, 100.0]"
+    fbe = table_rows(text, "fbe")[0]
+    assert fbe[3] == "5" and fbe[4] == "1" and fbe[5].startswith("40.0 [")  # 2 of 5
+
+    # paired: on e0..e3, ΔSR = (0 + 100 + 100 + 0) / 4, ΔSPL = (0.5 + 1 + 1 + 0) / 4
+    text = section(report, "Paired differences")
+    pairs = {(r[1], r[2]): r for r in table_rows(text, "hsg_a")}
+    assert pairs[("fbe", "all")][3] == "4"
+    assert pairs[("fbe", "all")][4].startswith("50.0 [")
+    assert pairs[("fbe", "all")][5].startswith("0.625 [")
+    assert pairs[("fbe", "d0 > 10 m")][3] == "2"
+    assert pairs[("fbe", "d0 > 10 m")][4].startswith("50.0 [")
+    assert pairs[("fbe", "d0 > 10 m")][5].startswith("0.750 [")
+
+    # Table 3 and the curve
+    text = section(report, "Table 3")
+    assert table_rows(text, "hsg_a")[0][1:3] == ["(reference)", "2"]
+    assert table_rows(text, "hsg_b")[0][1] == "horizon=4"
+    assert table_rows(text, "hsg_c")[0][1] == "horizon=4, levels=3"
+    assert table_rows(text, "fbe") == []
+    text = section(report, "Level × horizon")
+    assert "![SR and SPL against the horizon](curve.png)" in text
+    curve = {(r[0], r[1]): r for r in table_rows(text, "2") + table_rows(text, "3")}
+    assert set(curve) == {("2", "2"), ("2", "4"), ("3", "4")}
+    assert curve[("2", "4")][2] == "hsg_b" and curve[("2", "4")][4].startswith("50.0 [")
+
+    # failure counts: success, wrong_stop, unknown, stuck, seen_not_reached, never_seen
+    text = section(report, "Failure categories")
+    header = next(r for r in table_rows(text, "run") if "budget_exhausted" in r)
+    fail = {(r[0], r[1]): dict(zip(header, r, strict=True))
+            for r in table_rows(text, "fbe") + table_rows(text, "hsg_c")}
+    assert {k: fail[("fbe", "all")][k] for k in
+            ("n", "success", "wrong_stop", "stuck", "seen_not_reached", "never_seen",
+             "unknown", "budget_exhausted", "errors")} == {
+        "n": "5", "success": "2", "wrong_stop": "1", "stuck": "1", "seen_not_reached": "0",
+        "never_seen": "1", "unknown": "0", "budget_exhausted": "2", "errors": "1"}
+    assert fail[("hsg_c", "all")]["unknown"] == "1"  # e3 written without the new fields
+    assert fail[("hsg_c", "d0 > 10 m")]["wrong_stop"] == "1"
+    text = section(report, "Errors")
+    assert "`fbe`: 1" in text and "e5: timeout" in text
+
+    with (four_runs / "failures.csv").open() as fh:
+        rows = {r["episode"]: r for r in csv.DictReader(fh)}
+    assert rows["e3"]["fbe"] == "never_seen" and rows["e3"]["hsg_a"] == "seen_not_reached"
+    assert rows["e3"]["d0_m"] == "6.00" and rows["e3"]["target"] == "bed"
+    assert rows["e5"]["fbe"] == "error" and rows["e5"]["hsg_a"] == ""
+    assert rows["e4"]["hsg_a"] == "" and rows["e2"]["fbe"] == "stuck"
+
+    for png in ("table1.png", "failures.png", "curve.png"):
+        image = cv2.imread(str(four_runs / png))
+        assert image is not None and image.shape[0] > 100, png
+
+
+def test_a_single_short_run_and_the_module_entry_point(tmp_path, capsys):
+    write_run(tmp_path, "fbe", "fbe", {}, {"e2": "success", "e3": "never"})
+    (tmp_path / "not_a_run").mkdir()
+    assert main([str(tmp_path)]) == 0
+    assert capsys.readouterr().out.strip().endswith("report.md")
+    text = (tmp_path / "report.md").read_text()
+    rows = table_rows(section(text, "Table 1"), "fbe")
+    assert rows[0][5].startswith("50.0 [") and rows[1][3] == "0" and rows[1][5] == "-"
+    assert "No pair of an hsg run and a baseline run" in text
+    assert "No hsg runs that differ only in horizon and levels." in text
+    assert not (tmp_path / "curve.png").exists()
+    assert cv2.imread(str(tmp_path / "table1.png")) is not None
+    assert cv2.imread(str(tmp_path / "failures.png")) is not None
+
+
+def test_paired_differences_use_only_the_common_episodes(tmp_path):
+    write_run(tmp_path, "fbe", "fbe", {}, {"e0": "never", "e2": "never"})
+    write_run(tmp_path, "hsg", "hsg", {}, {"e2": "success", "e3": "success", "e4": "never"})
+    text = write_eval_report(tmp_path).read_text()
+    pair = table_rows(section(text, "Paired differences"), "hsg")
+    assert pair[0][1:5] == ["fbe", "all", "1", "100.0"]   # only e2; no interval for n = 1
+    assert pair[1][1:4] == ["fbe", "d0 > 10 m", "0"] and pair[1][4] == "-"
+
+
+def test_paired_bootstrap_is_seeded_and_brackets_the_mean():
+    a = paired_bootstrap([0.0, 1.0, 1.0, 0.0, 1.0])
+    assert a == paired_bootstrap([0.0, 1.0, 1.0, 0.0, 1.0])
+    assert a["mean"] == pytest.approx(0.6) and a["n"] == 5
+    assert a["ci95"][0] <= 0.6 <= a["ci95"][1]
+    assert paired_bootstrap([2.0, 2.0])["ci95"] == [2.0, 2.0]
