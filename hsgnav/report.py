@@ -9,14 +9,14 @@ from typing import Any
 
 import msgspec
 
-from hsgnav.metrics import summarize
+from hsgnav.metrics import failure_category, summarize
 from hsgnav.runner import EpisodeResult
 
 ROW_HEADER = ("episode", "scene", "target", "d0 m", "steps", "success", "SPL", "SoftSPL",
-              "DTG m", "wall s")
+              "DTG m", "category", "wall s")
 
 
-ROW_WIDTHS = (22, 14, 14, 6, 5, 20, 6, 7, 6, 6)
+ROW_WIDTHS = (22, 14, 14, 6, 5, 20, 6, 7, 6, 16, 6)  # category: hsgnav.metrics.CATEGORIES
 
 
 def stream_line(cells: Sequence[str], widths: Sequence[int] = ROW_WIDTHS) -> str:
@@ -35,10 +35,10 @@ def result_row(result: EpisodeResult) -> tuple[str, ...]:
     m = result.metrics
     if m is None:
         return (ep.episode_id, ep.scene_id, ep.object_category, "-", "-",
-                f"error: {result.error}", "-", "-", "-", f"{result.wall_s:.1f}")
+                f"error: {result.error}", "-", "-", "-", "-", f"{result.wall_s:.1f}")
     return (ep.episode_id, ep.scene_id, ep.object_category, f"{m.d0_m:.2f}", str(m.steps),
             "yes" if m.success else "no", f"{m.spl:.3f}", f"{m.soft_spl:.3f}",
-            f"{m.dtg_m:.3f}", f"{result.wall_s:.1f}")
+            f"{m.dtg_m:.3f}", failure_category(m), f"{result.wall_s:.1f}")
 
 
 def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
