@@ -23,6 +23,8 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
+from hsgnav.evaluation import AGENT_SERVICES  # which services each agent needs
+
 log = logging.getLogger("hsgnav")
 
 DEMO_HOUSES = 3
@@ -108,9 +110,6 @@ def prepare_demo(data_dir: Path, *, houses: int = DEMO_HOUSES,
 # --- running episodes ---------------------------------------------------------------------
 
 SERVICE_COMMANDS = ("sim", "mapper", "hsg", "planner", "vlm-gateway")
-AGENT_SERVICES = {"oracle": ["sim", "planner"], "fbe": ["sim", "mapper", "planner"],
-                  "hsg": ["sim", "mapper", "vlm_gateway", "hsg", "planner"],
-                  "greedy-semantic": ["sim", "mapper", "vlm_gateway", "hsg", "planner"]}
 
 
 async def _run_episodes(episodes, *, agent: str, out_dir: Path | None, max_steps: int,
@@ -208,6 +207,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
+    from hsgnav.evaluation import RunSpecError, long_episodes, parse_run, run_matrix
 
     episodes = load_episodes(args.episodes)
     if args.episode_id:
@@ -216,12 +216,18 @@ def cmd_eval(args: argparse.Namespace) -> int:
         missing = wanted - {e.episode_id for e in episodes}
         if missing:
             raise SystemExit(f"no episode {', '.join(sorted(missing))} in {args.episodes}")
+    if args.long_only:
+        episodes = long_episodes(episodes)
     episodes = episodes[: args.limit]
-    name = args.agent if args.agent == "oracle" else f"{args.agent}_{args.detector}"
-    return run_with_services(episodes, data_dir=Path(args.out), scenes_dir=Path(args.scenes),
-                             agent=args.agent, out_dir=Path(args.out) / name,
-                             max_steps=args.max_steps, progress=not args.no_progress,
-                             detector=args.detector)
+    texts = [*(args.agent or []), *(args.run or [])] or ["fbe"]
+    try:
+        runs = [parse_run(t, args.detector) for t in texts]
+        return run_matrix(runs, episodes, out_dir=Path(args.out), scenes_dir=Path(args.scenes),
+                          detector=args.detector, workers=args.workers,
+                          max_steps=args.max_steps, progress=not args.no_progress,
+                          pictures=not args.no_pictures, report=not args.no_report)
+    except RunSpecError as exc:
+        raise SystemExit(f"hsgnav eval: {exc}") from None
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -347,17 +353,30 @@ def build_parser() -> argparse.ArgumentParser:
     egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")
     egen.set_defaults(func=cmd_episodes_generate)
 
-    ev = sub.add_parser("eval", help="run an episode set through the services")
+    ev = sub.add_parser("eval", help="run agents x configurations on an episode set",
+                        description="Every run on the same episodes, each through its own "
+                        "service processes (see hsgnav/evaluation.py); tables of all runs in "
+                        "OUT/report.md.")
     ev.add_argument("--episodes", required=True)
     ev.add_argument("--scenes", required=True)
-    ev.add_argument("--agent", default="fbe", choices=sorted(AGENT_SERVICES))
+    ev.add_argument("--run", action="append", metavar="[NAME=]AGENT[:KEY=VALUE,...]",
+                    help="a run (repeatable), e.g. hsg, fbe, greedy-semantic, oracle, "
+                    "h0=hsg:horizon=0, l1=hsg:levels=1, noev=hsg:evidence=false, "
+                    "minilm=hsg:prior=minilm, hsg:hsg.update_every=5")
+    ev.add_argument("--agent", action="append", choices=sorted(AGENT_SERVICES),
+                    help="a run of this agent with its defaults (repeatable)")
     ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy"],
                     help="noise profile of the simulated detector (agents with a mapper)")
+    ev.add_argument("--workers", type=int, default=1,
+                    help="parallel pipelines per run, each under its own robot key")
     ev.add_argument("--out", default="runs/eval")
     ev.add_argument("--limit", type=int)
     ev.add_argument("--episode-id", action="append", help="run only these (repeatable)")
+    ev.add_argument("--long-only", action="store_true", help="only episodes with d0 > 10 m")
     ev.add_argument("--max-steps", type=int, default=500)
     ev.add_argument("--no-progress", action="store_true")
+    ev.add_argument("--no-pictures", action="store_true", help="no per-episode pictures")
+    ev.add_argument("--no-report", action="store_true", help="no OUT/report.md at the end")
     ev.set_defaults(func=cmd_eval)
 
     run = sub.add_parser("run", help="the runner alone, against services already running")

@@ -42,7 +42,7 @@ from hsgnav.metrics import (
 )
 from hsgnav.report import markdown_table
 
-BASELINE_AGENTS = ("fbe", "greedy")
+BASELINE_AGENTS = ("fbe", "greedy-semantic")
 CURVE_KEYS = ("horizon", "levels")
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0

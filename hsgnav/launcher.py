@@ -168,12 +168,14 @@ class LocalLauncher:
 
     def __init__(self, names: list[str], *, data_dir: str | Path,
                  compose_path: str | Path | None = None, log_dir: str | Path | None = None,
-                 extra_env: dict[str, str] | None = None) -> None:
+                 extra_env: dict[str, str] | None = None,
+                 rewriter: Rewriter | None = None) -> None:
+        """``rewriter``: another launch's, to join the router it started (its ports)."""
         self.compose_path = Path(compose_path or default_compose_path())
         self.compose = load_compose(self.compose_path)
         self.data_dir = Path(data_dir).resolve()
         self.specs, self.rewriter = launch_specs(self.compose, names, data_dir=self.data_dir,
-                                                 extra_env=extra_env)
+                                                 extra_env=extra_env, rewriter=rewriter)
         self.log_dir = Path(log_dir) if log_dir else self.data_dir / "logs"
         self.processes: dict[str, subprocess.Popen] = {}
 

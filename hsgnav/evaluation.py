@@ -1,0 +1,345 @@
+"""``hsgnav eval``: agents × configurations on the same episodes, in parallel pipelines.
+
+A *run* is one agent with one configuration, written ``[NAME=]AGENT[:KEY=VALUE,...]``:
+
+- ``hsg``, ``fbe``, ``greedy-semantic``, ``oracle``: the agents (``oracle`` reads ground
+  truth: a labelled upper bound);
+- a bare key is a planner key (``horizon``, ``levels``, ``evidence``, ``num_sims``,
+  ``seed``, ... of ``PlannerConfig``): ``h0=hsg:horizon=0``;
+- ``SERVICE.KEY[.SUB]`` sets any service's key: ``hsg.update_every=5``,
+  ``vlm_gateway.backend=minilm``;
+- ``prior=SOURCE`` is short for ``vlm_gateway.routes.prior=SOURCE`` (offline, minilm,
+  openai): where the belief's priors come from.
+
+Every key is checked against the services' configuration types before anything starts.
+
+Each run gets ``workers`` pipelines (sim, mapper, ... planner as separate processes) on
+one shared Zenoh router, each under its own ``{robot}`` key chunk, so they never see each
+other's messages. Episodes are dealt out by scene (a scene is loaded by one worker only),
+the largest scenes first. A pipeline whose process dies is restarted; the episode it was
+running is reported as an error and the run goes on.
+
+Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``,
+service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
+(``OUT/report.md`` and its figures) over every run in ``OUT``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import os
+import re
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hsgnav.episodes.model import Episode
+
+log = logging.getLogger(__name__)
+
+AGENT_SERVICES = {"oracle": ["sim", "planner"], "fbe": ["sim", "mapper", "planner"],
+                  "hsg": ["sim", "mapper", "vlm_gateway", "hsg", "planner"],
+                  "greedy-semantic": ["sim", "mapper", "vlm_gateway", "hsg", "planner"]}
+PROCESS_ENV = {"sim": "SIM", "mapper": "MAPPER", "hsg": "HSG", "planner": "PLANNER",
+               "vlm_gateway": "VLM_GATEWAY"}
+_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
+MAX_RESTARTS = 3
+
+
+class RunSpecError(ValueError):
+    """A run specification that names an unknown agent, service or key."""
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    name: str
+    agent: str
+    settings: dict[str, str] = field(default_factory=dict)   # "service.key" -> raw value
+
+    @property
+    def services(self) -> list[str]:
+        return AGENT_SERVICES[self.agent]
+
+    def env(self) -> dict[str, str]:
+        """The ``HSGNAV_...`` variables of this run's settings."""
+        out = {}
+        for dotted, value in self.settings.items():
+            service, *path = dotted.split(".")
+            out["HSGNAV_" + "__".join([PROCESS_ENV[service], *(p.upper() for p in path)])] = \
+                value
+        return out
+
+    def describe(self) -> dict[str, object]:
+        return {"name": self.name, "agent": self.agent, "settings": dict(self.settings)}
+
+
+def parse_run(text: str, detector: str = "noisy") -> RunSpec:
+    """``[NAME=]AGENT[:KEY=VALUE,...]`` (see the module docstring)."""
+    name, sep, rest = text.partition("=")
+    if not sep or ":" in name:
+        name, rest = "", text
+    agent, _, keys = rest.partition(":")
+    if agent not in AGENT_SERVICES:
+        raise RunSpecError(f"run '{text}': unknown agent '{agent}' "
+                           f"(known: {', '.join(AGENT_SERVICES)})")
+    settings: dict[str, str] = {}
+    for item in filter(None, (k.strip() for k in keys.split(","))):
+        key, eq, value = item.partition("=")
+        if not eq or not key:
+            raise RunSpecError(f"run '{text}': '{item}' is not KEY=VALUE")
+        if key == "prior":
+            key = "vlm_gateway.routes.prior"
+        elif "." not in key:
+            key = f"planner.{key}"
+        service = key.split(".")[0]
+        if service not in PROCESS_ENV:
+            raise RunSpecError(f"run '{text}': unknown service '{service}' in '{item}' "
+                               f"(known: {', '.join(PROCESS_ENV)})")
+        if service not in AGENT_SERVICES[agent]:
+            raise RunSpecError(f"run '{text}': agent '{agent}' runs no {service} "
+                               f"(it runs {', '.join(AGENT_SERVICES[agent])})")
+        settings[key] = value
+    if not name:
+        name = agent if agent == "oracle" else f"{agent}_{detector}"
+        if settings:
+            name += "_" + "_".join(f"{k.split('.')[-1]}{v}" for k, v in settings.items())
+    name = name.lower()
+    if not _NAME.match(name):
+        raise RunSpecError(f"run '{text}': name '{name}' must be lower-case letters, digits, "
+                           "'_', '-' or '.'")
+    return RunSpec(name, agent, settings)
+
+
+def check_run(spec: RunSpec, environ: dict[str, str]) -> None:
+    """Load every service configuration of ``spec`` as its process would: a wrong key or
+    value is a RunSpecError here, before any process starts."""
+    from hsgnav.runtime.config import ConfigError, load_config
+    from services.hsg.service import HsgConfig
+    from services.mapper.service import MapperConfig
+    from services.planner.service import PlannerConfig
+    from services.sim.service import SimConfig
+    from services.vlm_gateway.service import GatewayConfig
+
+    types = {"sim": SimConfig, "mapper": MapperConfig, "hsg": HsgConfig,
+             "planner": PlannerConfig, "vlm_gateway": GatewayConfig}
+    env = {**environ, **spec.env()}
+    for service in spec.services:
+        try:
+            load_config(types[service], service, environ=env)
+        except (ConfigError, ValueError) as exc:
+            raise RunSpecError(f"run '{spec.name}': {exc}") from None
+
+
+def deal_by_scene(episodes: Sequence[Episode], workers: int) -> list[list[Episode]]:
+    """Whole scenes to ``workers`` chunks, largest scene first to the emptiest chunk
+    (longest-processing-time first); the file's order is kept within a chunk."""
+    by_scene: dict[str, list[Episode]] = {}
+    for ep in episodes:
+        by_scene.setdefault(ep.scene_id, []).append(ep)
+    chunks: list[list[Episode]] = [[] for _ in range(max(1, workers))]
+    for scene in sorted(by_scene, key=lambda s: (-len(by_scene[s]), s)):
+        min(chunks, key=len).extend(by_scene[scene])
+    order = {ep.episode_id: i for i, ep in enumerate(episodes)}
+    return [sorted(c, key=lambda e: order[e.episode_id]) for c in chunks if c]
+
+
+def long_episodes(episodes: Sequence[Episode], d0_m: float = 10.0) -> list[Episode]:
+    return [e for e in episodes if float(e.info.get("geodesic_distance_m", 0.0)) > d0_m]
+
+
+class Pipeline:
+    """One worker's services (a LocalLauncher) under robot key ``robot``."""
+
+    def __init__(self, spec: RunSpec, worker: int, *, out_dir: Path, scenes_dir: Path,
+                 detector: str, rewriter, extra_env: dict[str, str]) -> None:
+        self.spec, self.worker = spec, worker
+        self.out_dir, self.scenes_dir = out_dir, scenes_dir
+        self.detector, self.rewriter, self.extra_env = detector, rewriter, extra_env
+        self.launcher = None
+        self.starts = 0
+
+    @property
+    def robot(self) -> str:
+        return f"w{self.worker}s{self.starts}"
+
+    def start(self) -> None:
+        from hsgnav.launcher import LocalLauncher
+
+        self.starts += 1
+        env = {"HSGNAV_SIM__SCENES_DIR": str(self.scenes_dir.resolve()),
+               "HSGNAV_PLANNER__AGENT": self.spec.agent,
+               "HSGNAV_MAPPER__DETECTOR": self.detector,
+               "HSGNAV_HSG__STATE_DIR": str((self.out_dir / self.spec.name / "hsg").resolve()),
+               **self.extra_env, **self.spec.env(), "HSGNAV_ROBOT": self.robot}
+        self.launcher = LocalLauncher(
+            self.spec.services, data_dir=self.out_dir, extra_env=env,
+            rewriter=self.rewriter,
+            log_dir=self.out_dir / "logs" / self.spec.name / f"w{self.worker}")
+        self.launcher.start()
+
+    def dead(self) -> str | None:
+        """'sim exited (1), ...' when a process of this pipeline has ended."""
+        if self.launcher is None:
+            return None
+        codes = {n: p.returncode for n, p in self.launcher.processes.items()
+                 if p.poll() is not None}
+        return ", ".join(f"{n} exited ({c})" for n, c in codes.items()) or None
+
+    def stop(self) -> None:
+        if self.launcher is not None:
+            self.launcher.stop()
+            self.launcher = None
+
+
+async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: dict[str, str],
+                  max_steps: int, wait_s: float, on_result) -> list:
+    """Run ``episodes`` on ``pipeline``, restarting it when a process dies."""
+    from hsgnav.runner import EpisodeResult, Runner, wait_for_services
+    from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.node import Node
+
+    results = []
+    queue = list(episodes)
+    while queue:
+        env = {**os.environ, **client_env, "HSGNAV_ROBOT": pipeline.robot}
+        config = load_config(ServiceConfig, "runner", environ=env)
+        node = await Node.open(config.zenoh, config.robot)
+        try:
+            try:
+                await wait_for_services(node, pipeline.spec.services, wait_s)
+            except TimeoutError as exc:
+                raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
+                                   f"{exc}; {pipeline.dead() or 'no process exited'} "
+                                   f"(logs in {pipeline.launcher.log_dir})") from None
+            runner = Runner(node, max_steps=max_steps,
+                            collect_maps="mapper" in pipeline.spec.services)
+            while queue:
+                episode = queue[0]
+                task = asyncio.ensure_future(runner.run_one(episode))
+                while not task.done():
+                    await asyncio.wait({task}, timeout=1.0)
+                    death = pipeline.dead()
+                    if death and not task.done():
+                        task.cancel()
+                        result = EpisodeResult(episode, None, death, 0.0)
+                        break
+                else:
+                    result = task.result()
+                queue.pop(0)
+                results.append(result)
+                on_result(result)
+                death = pipeline.dead()
+                if death:
+                    break
+        finally:
+            await node.close()
+        if queue:
+            if pipeline.starts > MAX_RESTARTS:
+                raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
+                                   f"{death}, {MAX_RESTARTS} restarts already "
+                                   f"(logs in {pipeline.launcher.log_dir})")
+            log.error("run %s worker %d: %s; restarting it", pipeline.spec.name,
+                      pipeline.worker, death)
+            pipeline.stop()
+            await asyncio.to_thread(pipeline.start)
+    return results
+
+
+def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scenes_dir: Path,
+             detector: str, workers: int, max_steps: int, router, progress: bool,
+             pictures: bool = True, extra_env: dict[str, str] | None = None,
+             wait_s: float = 120.0) -> list:
+    """One run: its pipelines, its episodes dealt among them, its result files."""
+    from tqdm import tqdm
+
+    from hsgnav.report import (
+        SUMMARY_HEADER,
+        markdown_table,
+        result_row,
+        stream_header,
+        stream_line,
+        summary_rows,
+        write_pictures,
+        write_results,
+    )
+
+    chunks = deal_by_scene(episodes, workers)
+    pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
+                          rewriter=router.rewriter, extra_env=extra_env or {})
+                 for k in range(len(chunks))]
+    print(f"\nrun {spec.name}: agent {spec.agent}"
+          + (f" ({', '.join(f'{k}={v}' for k, v in spec.settings.items())})"
+             if spec.settings else "")
+          + f", {len(episodes)} episodes, {len(chunks)} worker(s)")
+    start = time.monotonic()
+    bar = tqdm(total=len(episodes), disable=not progress, unit="ep", file=sys.stderr)
+    bar.write(stream_header(), file=sys.stdout)
+
+    def on_result(result) -> None:
+        bar.write(stream_line(result_row(result)), file=sys.stdout)
+        bar.update(1)
+
+    async def main() -> list:
+        return await asyncio.gather(*(
+            _worker(p, c, client_env=router.client_env(), max_steps=max_steps,
+                    wait_s=wait_s, on_result=on_result)
+            for p, c in zip(pipelines, chunks, strict=True)))
+
+    try:
+        for p in pipelines:
+            p.start()
+        per_worker = asyncio.run(main())
+    finally:
+        for p in pipelines:
+            p.stop()
+        bar.close()
+    by_id = {r.episode.episode_id: r for chunk in per_worker for r in chunk}
+    results = [by_id[e.episode_id] for e in episodes if e.episode_id in by_id]
+    run_dir = out_dir / spec.name
+    summary = write_results(run_dir, spec.name, results)
+    (run_dir / "run.json").write_text(json.dumps(
+        {**spec.describe(), "detector": detector, "workers": len(chunks),
+         "max_steps": max_steps, "wall_s": round(time.monotonic() - start, 1)},
+        indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    if pictures:
+        write_pictures(run_dir, results, scenes_dir)
+    print()
+    print(markdown_table(SUMMARY_HEADER, summary_rows(spec.name, summary)))
+    print(f"{len(results)} episodes in {time.monotonic() - start:.1f} s")
+    return results
+
+
+def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir: Path,
+               scenes_dir: Path, detector: str = "noisy", workers: int = 1,
+               max_steps: int = 500, progress: bool = True, pictures: bool = True,
+               extra_env: dict[str, str] | None = None, report: bool = True) -> int:
+    """Every run on the same ``episodes`` through one router; 0 when no episode failed."""
+    from hsgnav.launcher import LocalLauncher
+
+    environ = {**os.environ, **(extra_env or {})}
+    names = [r.name for r in runs]
+    if len(set(names)) != len(names):
+        raise RunSpecError(f"run names repeat: {', '.join(names)}")
+    for spec in runs:
+        check_run(spec, environ)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    failed = 0
+    with LocalLauncher(["router"], data_dir=out_dir,
+                       log_dir=out_dir / "logs") as router:
+        for spec in runs:
+            results = run_spec(spec, episodes, out_dir=out_dir, scenes_dir=scenes_dir,
+                               detector=detector, workers=workers, max_steps=max_steps,
+                               router=router, progress=progress, pictures=pictures,
+                               extra_env=extra_env)
+            failed += sum(r.metrics is None for r in results)
+            router.check_running()
+    if report:
+        from hsgnav.eval_report import write_eval_report
+
+        path = write_eval_report(out_dir)
+        print(f"\ntables and figures of every run in {out_dir}: {path}")
+    return 0 if failed == 0 else 1

@@ -1,0 +1,58 @@
+"""``hsgnav eval``'s run specifications and how episodes are dealt to workers."""
+
+from __future__ import annotations
+
+import pytest
+
+from hsgnav.episodes.model import Episode
+from hsgnav.evaluation import RunSpecError, check_run, deal_by_scene, long_episodes, parse_run
+
+
+def test_a_run_is_an_agent_with_planner_or_service_keys():
+    run = parse_run("h0=hsg:horizon=0,levels=1")
+    assert (run.name, run.agent) == ("h0", "hsg")
+    assert run.env() == {"HSGNAV_PLANNER__HORIZON": "0", "HSGNAV_PLANNER__LEVELS": "1"}
+    run = parse_run("hsg:prior=minilm,hsg.update_every=5")
+    assert run.name == "hsg_noisy_priorminilm_update_every5"
+    assert run.env() == {"HSGNAV_VLM_GATEWAY__ROUTES__PRIOR": "minilm",
+                         "HSGNAV_HSG__UPDATE_EVERY": "5"}
+    assert parse_run("oracle").name == "oracle"
+    assert parse_run("fbe", "perfect").name == "fbe_perfect"
+    assert parse_run("greedy-semantic").services[-1] == "planner"
+
+
+@pytest.mark.parametrize("text, words", [
+    ("astar", "unknown agent 'astar'"),
+    ("fbe:hsg.update_every=5", "agent 'fbe' runs no hsg"),
+    ("hsg:horizon", "'horizon' is not KEY=VALUE"),
+    ("hsg:camera.fov=3", "unknown service 'camera'"),
+    ("Bad Name=hsg", "must be lower-case"),
+])
+def test_a_wrong_run_is_refused_with_what_is_wrong(text, words):
+    with pytest.raises(RunSpecError, match=words):
+        parse_run(text)
+
+
+def test_keys_and_values_are_checked_against_the_services_configurations():
+    check_run(parse_run("hsg:horizon=2,prior=minilm,hsg.update_every=5"), {})
+    with pytest.raises(RunSpecError, match="horizn"):
+        check_run(parse_run("hsg:horizn=2"), {})
+    with pytest.raises(RunSpecError, match="routes.prior: must be one of .* got 'gpt'"):
+        check_run(parse_run("hsg:prior=gpt"), {})   # not a backend: the gateway refuses it
+
+
+def episode(i: int, scene: str, d0: float = 5.0) -> Episode:
+    return Episode(episode_id=f"{scene}_ep{i}", scene_id=scene, task="objectnav",
+                   start_position=(0.0, 0.0),
+                   start_yaw_rad=0.0, object_category="bed", goal_object_ids=["o1"],
+                   info={"geodesic_distance_m": d0})
+
+
+def test_whole_scenes_go_to_workers_largest_first_in_file_order():
+    eps = [episode(i, s) for s, n in (("a", 3), ("b", 1), ("c", 2)) for i in range(n)]
+    chunks = deal_by_scene(eps, 2)
+    assert [[e.episode_id for e in c] for c in chunks] == [
+        ["a_ep0", "a_ep1", "a_ep2"], ["b_ep0", "c_ep0", "c_ep1"]]
+    assert deal_by_scene(eps, 8) == [[e for e in eps if e.scene_id == s] for s in "acb"]
+    assert [e.episode_id for e in long_episodes([episode(0, "a", 12.0), episode(1, "a")])] \
+        == ["a_ep0"]
