@@ -3,8 +3,15 @@
 It is the frontier agent (:mod:`.fbe`: spin, target approach, FMM following, collision
 handling) with the choice of the next frontier replaced by Alg. 1:
 
-1. Group the frontiers by region (and zone) of the latest ``SceneGraph`` snapshot; those in
-   no region belong to the virtual node r_u ("unexplored").
+1. Group the frontiers by region (and zone) of the latest ``SceneGraph`` snapshot. The
+   virtual node r_u ("unexplored space") is reached through *every* frontier: a frontier
+   lies in the region at whose edge it is (the zone raster covers all known free space),
+   but what lies beyond it, typically past a doorway, is another, unseen room. So r_u's
+   evidence is Eq. 6 over all frontiers and visit(r_u) is Alg. 1's global frontier tour,
+   while a region's own frontiers stand for the unseen parts of that region. (With only
+   the frontiers in no region, r_u would have no evidence in practice and a house whose
+   explored rooms all score low would be explored room by room in prior order, never
+   through the door of the low-scoring room next to the target.)
 2. The region belief b^R = Norm(p · e) (Eq. 6-7, :mod:`.belief`), with priors p from the
    gateway's ``prior`` on the region descriptions (the service fills :attr:`priors`;
    missing ones use the documented fallback).
@@ -92,7 +99,8 @@ class HsgAgent(FrontierAgent):
                 from_agent: np.ndarray) -> list[Frontier]:
         view = self.view
         assert view is not None
-        by_region, outside = view.frontiers_by_node(candidates, "region")
+        by_region, _ = view.frontiers_by_node(candidates, "region")
+        outside = list(candidates)    # r_u: the global frontier tour (module docstring)
         level = self._level(state, view, [n.id for n in view.layer("region")], by_region,
                             outside, from_agent, seed_offset=0)
         if level is None:
