@@ -28,6 +28,7 @@ Without a graph yet (the first steps), it explores like the frontier agent.
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -44,6 +45,7 @@ from services.planner.pouct import POUCT, LevelProblem, hierarchical_select
 from services.planner.tour import open_tour
 
 AGENT = "agent"
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,9 @@ class HsgAgent(FrontierAgent):
             return self._level(state, view, zones, by_zone, [], from_agent, seed_offset=1)
 
         kind, node = hierarchical_select(level, zone_level)
+        log.debug("step %d: %s %s (region belief %s; %d frontiers)", state.step, kind, node,
+                  {a: round(b, 3) for a, b in zip(level.planner.sim.actions, level.belief,
+                                                  strict=True)}, len(candidates))
         self.choice = (kind, node)
         self._decided_step = state.step
         self.decisions += 1

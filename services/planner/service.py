@@ -19,6 +19,7 @@ Either way it answers with ``sim/@rpc/step {step: t, action}``.
 from __future__ import annotations
 
 import asyncio
+import collections
 import logging
 
 from hsgnav.contracts.messages import (
@@ -84,6 +85,7 @@ class PlannerService(Service[PlannerConfig]):
         self._fbe: FrontierAgent | None = None
         self._map: MapState | None = None
         self._graph = None
+        self._reasons: collections.Counter[str] = collections.Counter()   # this episode's
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -114,6 +116,10 @@ class PlannerService(Service[PlannerConfig]):
 
     async def _on_input(self, message: Observation | MapUpdate) -> None:
         if message.done:
+            if message.episode_uid == self._episode_uid and self._reasons:
+                log.info("episode %s: %d steps; decisions %s", message.episode_uid,
+                         message.step, dict(self._reasons.most_common()))
+                self._reasons.clear()
             return
         new = self._is_new_step(message.episode_uid, message.step)
         if new is None:
@@ -131,6 +137,7 @@ class PlannerService(Service[PlannerConfig]):
             decision = self._fbe.act(self._map)
             action, reason = decision.action, decision.reason
         self.node.count(f"planner.reason.{reason}")
+        self._reasons[reason] += 1
         await self.node.request(channel("sim.step"),
                                 StepRequest(episode_uid=message.episode_uid, step=message.step,
                                             action=Action(action)),
@@ -163,6 +170,7 @@ class PlannerService(Service[PlannerConfig]):
             self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
         self._episode_uid = uid
         self._last_step = -1
+        self._reasons.clear()
 
     async def _follow_graph(self, update: MapUpdate) -> None:
         """Fold in the newest graph of this episode (waiting for this step's when one is
