@@ -56,3 +56,30 @@ def test_eval_runs_the_example_episodes_through_the_services(tmp_path, monkeypat
     summary = json.loads((tmp_path / "out" / "oracle" / "summary.json").read_text())
     assert summary["overall"]["SR"]["mean"] == 1.0 and summary["errors"] == 0
     assert "| oracle | all" in capsys.readouterr().out
+
+
+def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_path,
+                                                                          monkeypatch):
+    """The issue's determinism check, through all five services: same seed, same results."""
+    from hsgnav.cli import prepare_demo
+
+    monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
+    monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
+    episodes = prepare_demo(tmp_path / "data")
+    out = tmp_path / "out"
+    code = main(["eval", "--episodes", str(episodes), "--scenes", str(tmp_path / "data" / "scenes"),
+                 "--run", "a=hsg", "--run", "b=hsg", "--limit", "2", "--max-steps", "120",
+                 "--out", str(out), "--no-progress", "--no-pictures"])
+    assert code == 0
+
+    def metrics(name):
+        rows = [json.loads(line) for line in (out / name / "episodes.jsonl").open()]
+        return [{k: v for k, v in r["metrics"].items() if k != "episode_uid"} for r in rows]
+
+    first, second = metrics("a"), metrics("b")
+    assert len(first) == 2 and first == second
+    assert sum(m["steps"] for m in first) > 40        # they did explore
+    assert json.loads((out / "a" / "run.json").read_text())["agent"] == "hsg"
+    report = (out / "report.md").read_text()
+    assert "| a " in report and "| b " in report
+    assert (out / "table1.png").is_file()
