@@ -93,3 +93,12 @@ def test_greedy_semantic_without_priors_is_the_nearest_frontier():
     greedy.priors.clear()                     # the gateway has not answered: all fallback
     greedy.act(state)
     assert greedy.m.frontier_id == 1
+
+
+def test_with_nothing_reachable_the_agent_falls_back_instead_of_failing():
+    import numpy as np
+
+    agent, state = setup("armchair", pose_x=4.0)
+    boxed_in = np.full(state.grid.shape, np.inf)     # e.g. a false obstacle all round
+    assert agent._choose(state, list(state.frontiers), boxed_in) == []
+    assert agent._first_of_tour(state, list(state.frontiers), boxed_in) is None

@@ -59,3 +59,30 @@ def test_a_repeated_map_update_is_not_decided_twice(run):
             await sim.stop()
             await node.close()
     run(main(), timeout_s=120)
+
+
+def test_an_agent_that_fails_does_not_stop_the_service_or_the_episode(run, monkeypatch):
+    from services.planner.fbe import FrontierAgent
+
+    calls = {"n": 0}
+    real_act = FrontierAgent.act
+
+    def flaky(self, state):
+        calls["n"] += 1
+        if calls["n"] in (3, 4):
+            raise RuntimeError("a bug in the agent")
+        return real_act(self, state)
+
+    monkeypatch.setattr(FrontierAgent, "act", flaky)
+
+    async def main():
+        node = await open_node()
+        sim, _, planner = await _with_fbe(node)
+        try:
+            results = await Runner(node, max_steps=30).run(EPISODES[:1])
+            assert results[0].error is None and results[0].metrics.steps > 4
+            assert planner.node.counters["planner.decision_errors"] == 2
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main(), timeout_s=120)

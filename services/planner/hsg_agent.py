@@ -156,6 +156,8 @@ class HsgAgent(FrontierAgent):
                     default=math.inf)]
         to_u += [min((math.dist(view.point(i), f.viewpoint_xy_m) for f in outside),
                      default=math.inf) for i in ids]
+        if not (np.isfinite(cost[0, 1:]).any() or math.isfinite(to_u[0])):
+            return None   # nothing reachable from here on M_t: the caller falls back
         nodes, cost = add_virtual_node(nodes, cost, UNEXPLORED, to_u)
         sim = GraphSim(nodes, cost, agent=AGENT, actions=[*ids, UNEXPLORED],
                        r_succ=self.hs.r_succ, lam=self.hs.lam)

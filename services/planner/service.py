@@ -104,6 +104,23 @@ class PlannerService(Service[PlannerConfig]):
             except RpcError as exc:
                 self.node.count("planner.rpc_errors")
                 log.warning("episode %s step %d: %s", message.episode_uid, message.step, exc)
+            except Exception:  # a bug in an agent must not stop the service or the episode
+                self.node.count("planner.decision_errors")
+                log.exception("episode %s step %d: the agent failed; turning in place",
+                              message.episode_uid, message.step)
+                await self._safe_action(message)
+
+    async def _safe_action(self, message) -> None:
+        """Answer a step whose decision failed with ``turn_left`` (lockstep: an unanswered
+        step would stall the episode until the runner's timeout)."""
+        if message.done:
+            return
+        try:
+            await self.node.request(channel("sim.step"), StepRequest(
+                episode_uid=message.episode_uid, step=message.step, action=Action.TURN_LEFT),
+                self.config.rpc_timeout_s)
+        except RpcError as exc:
+            log.warning("episode %s step %d: %s", message.episode_uid, message.step, exc)
 
     def _is_new_step(self, uid: str, step: int) -> bool | None:
         """None for a repeat of a decided step, True for a new episode, False otherwise."""
