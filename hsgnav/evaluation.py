@@ -174,6 +174,7 @@ class Pipeline:
                "HSGNAV_PLANNER__AGENT": self.spec.agent,
                "HSGNAV_MAPPER__DETECTOR": self.detector,
                "HSGNAV_HSG__STATE_DIR": str((self.out_dir / self.spec.name / "hsg").resolve()),
+               "HSGNAV_HSG__PICTURE_EVERY": "0",    # the final graph.png only: CPU for runs
                **self.extra_env, **self.spec.env(), "HSGNAV_ROBOT": self.robot}
         self.launcher = LocalLauncher(
             self.spec.services, data_dir=self.out_dir, extra_env=env,

@@ -86,11 +86,14 @@ class HsgConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     max_description_tasks: int = 8
     state_dir: str = "runs/hsg"        # "" keeps nothing on disk
     picture: bool = True               # state_dir/{episode}/graph.png after every rebuild
+    picture_every: int = 1             # ... after every k-th; 0: only at the episode's end
     recording: bool = False            # state_dir/{episode}/graph.rrd (the "viz" extra)
 
     def __post_init__(self) -> None:
         if self.update_every < 1:
             raise ValueError("update_every: must be at least 1")
+        if self.picture_every < 0:
+            raise ValueError("picture_every: must be >= 0")
         if self.embed_wait_s < 0 or self.gateway_deadline_s <= 0:
             raise ValueError("embed_wait_s / gateway_deadline_s: must be >= 0 / > 0")
 
@@ -140,6 +143,7 @@ class HsgService(Service[HsgConfig]):
         self.latest: SceneGraph | None = None
         self.version = 0
         self._updates_since = 0
+        self._rebuilds = 0
         self._text_vectors: dict[str, np.ndarray] = {}
         self._embedding_task: asyncio.Task | None = None
         self._describing: dict[str, asyncio.Task] = {}
@@ -205,6 +209,7 @@ class HsgService(Service[HsgConfig]):
         self.latest = None
         self.version = 0
         self._updates_since = 0
+        self._rebuilds = 0
         restored = self._restore(uid) if resume else None
         if restored:
             log.info("episode %s: resumed from %s (version %d)", uid, restored,
@@ -238,6 +243,12 @@ class HsgService(Service[HsgConfig]):
         folder = self._episode_dir(update.episode_uid)
         if folder is None or not (self.config.picture or self.config.recording):
             return
+        self._rebuilds += 1
+        every = self.config.picture_every
+        picture = self.config.picture and (
+            update.done or (every > 0 and (self._rebuilds - 1) % every == 0))
+        if not picture and not self.config.recording:
+            return
         grid = update.occupancy.to_numpy()
         if self.config.recording and self._recording is None:
             from services.hsg.recording import HsgRecording
@@ -245,7 +256,7 @@ class HsgService(Service[HsgConfig]):
             self._recording = HsgRecording(folder / "graph.rrd")
 
         def draw() -> None:
-            if self.config.picture:
+            if picture:
                 from services.hsg.pictures import save_hsg_png
 
                 save_hsg_png(folder / "graph.png", grid, update.origin_xy_m, update.cell_m,

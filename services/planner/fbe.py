@@ -19,6 +19,7 @@ from scipy import ndimage
 from hsgnav.contracts.messages import ObjectInstance
 from hsgnav.nav.geodesic import distance_field
 from hsgnav.nav.motion import Pose2D
+from hsgnav.nav.occupancy import OCCUPIED
 from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
 from services.planner.map_state import MapState
 
@@ -31,10 +32,13 @@ class FbeSettings:
     min_target_score: float = 1.0      # accumulated detector score of the stable label
     min_target_confidence: float = 0.5
     viewpoint_goal_m: float = 0.15     # a frontier's viewpoint counts as reached within this
+    viewpoint_wide_m: float = 0.5      # ... or this, when the close goal cannot be reached
     initial_spin_steps: int = 12       # look around first (12 × 30° = one revolution)
     max_blocked_moves: int = 3
     max_stalls: int = 6                # turns tried before a frontier counts as unreachable
     retry_every_steps: int = 50        # forget unreachable / looked-at frontiers this often
+    escape_after_steps: int = 24       # this long in one place (two turns round): escape
+    escape_probe_m: float = 1.0        # how far the escape looks along each heading
 
 
 @dataclass
@@ -54,6 +58,9 @@ class _Memory:
     blocked_moves: int = 0
     stalls: int = 0
     last_retry_step: int = 0
+    wide_goal: set[int] = field(default_factory=set)   # frontiers approached to within 0.5 m
+    still_steps: int = 0                # steps since the agent last changed position
+    still_at: tuple[float, float] | None = None
 
 
 class FrontierAgent:
@@ -108,6 +115,12 @@ class FrontierAgent:
     def _decide(self, state: MapState) -> Decision:
         if state.step < self.s.initial_spin_steps:
             return Decision("turn_left", "spin")
+        xy = (state.pose.x, state.pose.y)
+        self.m.still_steps = self.m.still_steps + 1 if xy == self.m.still_at else 0
+        self.m.still_at = xy
+        if self.m.still_steps >= self.s.escape_after_steps and not self.m.plan:
+            self.m.still_steps = 0
+            self.m.plan = deque(self._escape(state))
         if self.m.blocked_moves >= self.s.max_blocked_moves:
             self.m.blocked_moves = 0
             self.m.plan = deque(["turn_left"] * 3)  # face away from what keeps blocking us
@@ -119,6 +132,30 @@ class FrontierAgent:
             if decision is not None:
                 return decision
         return self._explore(state)
+
+    def _escape(self, state: MapState) -> list[str]:
+        """Turns towards the heading with the longest run of non-occupied cells, then one
+        forward move, planned on the occupancy states, not on the inflated grid: where the
+        inflated map boxes the agent in (a start in a tight corner, walls mapped thicker
+        than they are) only a real move can tell, and a collision is remembered."""
+        turn = math.radians(self.s.motion.turn_angle_deg)
+        n = round(2 * math.pi / turn)
+        grid, states = state.grid, state.states
+        best_k, best_free = 0, -1.0
+        for k in range(-(n // 2) + 1, n // 2 + 1):
+            yaw = state.pose.yaw_rad + k * turn
+            free = 0.0
+            for d in np.arange(grid.cell_m, self.s.escape_probe_m, grid.cell_m):
+                r, c = grid.world_to_cell(state.pose.x + d * math.cos(yaw),
+                                          state.pose.y + d * math.sin(yaw))
+                if not grid.in_bounds(r, c) or states[r, c] == OCCUPIED:
+                    break
+                free = d
+            if free > best_free + 1e-9 or (abs(free - best_free) <= 1e-9
+                                           and abs(k) < abs(best_k)):
+                best_k, best_free = k, free
+        action = "turn_left" if best_k >= 0 else "turn_right"
+        return [action] * abs(best_k) + ["move_forward"]
 
     def _follow(self, state: MapState, goal: np.ndarray) -> str | None:
         """The first action towards ``goal``; a turn when the field is reachable but no
@@ -148,16 +185,23 @@ class FrontierAgent:
         frontier = self._current_frontier(state)
         while frontier is not None:
             vx, vy = frontier.viewpoint_xy_m
-            if math.hypot(state.pose.x - vx, state.pose.y - vy) <= self.s.viewpoint_goal_m + 0.1:
+            wide = frontier.id in self.m.wide_goal
+            reach_m = (self.s.viewpoint_wide_m if wide else self.s.viewpoint_goal_m) + 0.1
+            if math.hypot(state.pose.x - vx, state.pose.y - vy) <= reach_m:
                 turn = turn_towards(state.pose, frontier.centroid_xy_m,
                                     self.s.motion.turn_angle_deg)
                 if turn is not None:
                     return Decision(turn, "look")
                 self.m.looked_at.add(frontier.id)
             else:
-                action = self._follow(state, self._viewpoint_mask(state, (vx, vy)))
+                action = self._follow(state, self._viewpoint_mask(state, (vx, vy), wide))
                 if action is not None:
                     return Decision(action, "explore")
+                if not wide:
+                    # A viewpoint against a wall or at the map's edge: the discrete moves
+                    # may not get within 0.15 m of it; 0.5 m shows the frontier as well.
+                    self.m.wide_goal.add(frontier.id)
+                    continue
                 self.m.unreachable.add(frontier.id)
             self.m.frontier_id = None
             frontier = self._current_frontier(state)
@@ -165,9 +209,11 @@ class FrontierAgent:
             return Decision("turn_left", "wait")  # until those frontiers get another chance
         return Decision("stop", "done")
 
-    def _viewpoint_mask(self, state: MapState, xy: tuple[float, float]) -> np.ndarray:
+    def _viewpoint_mask(self, state: MapState, xy: tuple[float, float],
+                        wide: bool = False) -> np.ndarray:
+        radius = self.s.viewpoint_wide_m if wide else self.s.viewpoint_goal_m
         xs, ys = state.grid.cell_centres()
-        near = (xs - xy[0]) ** 2 + (ys - xy[1]) ** 2 <= self.s.viewpoint_goal_m ** 2
+        near = (xs - xy[0]) ** 2 + (ys - xy[1]) ** 2 <= radius ** 2
         return near & state.grid.navigable
 
     def _current_frontier(self, state: MapState):
@@ -178,6 +224,7 @@ class FrontierAgent:
             # The map has changed since those verdicts: give every frontier another chance.
             self.m.looked_at.clear()
             self.m.unreachable.clear()
+            self.m.wide_goal.clear()
             self.m.last_retry_step = state.step
             candidates = self._candidates(state)
         for f in candidates:

@@ -26,6 +26,8 @@ class MapState:
     states: np.ndarray | None = None
     frontiers: list[Frontier] = field(default_factory=list)
     blocked_xy: list[tuple[float, float]] = field(default_factory=list)
+    blocked_step: list[int] = field(default_factory=list)   # when each point was added
+    blocked_ttl_steps: int = 100      # a collision point is forgotten after this many steps
     snapshot: MapSnapshot | None = None
     collided: bool = False
 
@@ -58,10 +60,17 @@ class MapState:
         self.grid.navigable[near & (self.states != OCCUPIED)] = True
 
     def add_blocked(self, x_m: float, y_m: float) -> None:
-        """Remember a collision point the depth camera did not show (e.g. a thin leg)."""
+        """Remember a collision point the depth camera did not show (e.g. a thin leg), for
+        ``blocked_ttl_steps``: a point guessed from a collision at a door jamb can close the
+        doorway, and a real obstacle is hit, and remembered, again."""
         self.blocked_xy.append((x_m, y_m))
+        self.blocked_step.append(self.step)
 
     def _mark_blocked(self, states: np.ndarray, origin_xy, cell_m: float) -> None:
+        keep = [i for i, t in enumerate(self.blocked_step)
+                if self.step - t < self.blocked_ttl_steps]
+        self.blocked_xy = [self.blocked_xy[i] for i in keep]
+        self.blocked_step = [self.blocked_step[i] for i in keep]
         for x, y in self.blocked_xy:
             row = int((y - origin_xy[1]) // cell_m)
             col = int((x - origin_xy[0]) // cell_m)
