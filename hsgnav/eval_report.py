@@ -5,7 +5,7 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
 :func:`write_eval_report` writes ``OUT/report.md`` with
 
 * Table 1: n, SR, SPL, SoftSPL, DTG per run, over all episodes and over d0 > 10 m;
-* paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy``)
+* paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy-semantic``)
   on the episodes both have, with a paired bootstrap 95 % interval;
 * Table 3: the ``hsg`` runs (ablations) on d0 > 10 m, with the settings that differ from
   the first ``hsg`` run;
@@ -253,7 +253,7 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
     base = [r for r in runs if r.agent in BASELINE_AGENTS]
     lines = ["## Paired differences (hsg − baseline)", ""]
     if not hsg or not base:
-        return lines + ["No pair of an hsg run and a baseline run (fbe, greedy).", ""]
+        return lines + ["No pair of an hsg run and a baseline run (fbe, greedy-semantic).", ""]
     lines += [f"Mean per-episode difference on the episodes both runs finished, with a "
               f"95 % paired bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the "
               f"episodes, seed {BOOTSTRAP_SEED}). SR in percentage points.", ""]
@@ -395,7 +395,8 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None) -> Path:
     lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
                                              "episodes", "errors"), run_rows), ""]
     lines += ["## Table 1: results", "",
-              "Means with 95 % intervals (normal approximation), episodes with metrics only.",
+              "Means with 95 % intervals (Wilson score for SR, the normal approximation for "
+              "the others), episodes with metrics only.",
               ""]
     lines += _table1(runs, summaries)
     plot_table1(out_dir / "table1.png", runs, summaries)

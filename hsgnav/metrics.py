@@ -88,11 +88,26 @@ def mean_ci95(values) -> dict[str, Any]:
     return {"mean": mean, "ci95": [mean - half, mean + half]}
 
 
+def wilson_ci95(successes) -> dict[str, Any]:
+    """A success rate and its 95 % Wilson score interval (Wilson 1927), which stays inside
+    [0, 1] and keeps its coverage near 0 and 1 and for small n, where the normal
+    approximation of :func:`mean_ci95` does neither; ``ci95`` None for no episodes."""
+    x = np.asarray(list(successes), dtype=float)
+    n = x.size
+    if n == 0:
+        return {"mean": None, "ci95": None}
+    p = float(x.mean())
+    z2 = _Z95 ** 2
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = _Z95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return {"mean": p, "ci95": [max(0.0, centre - half), min(1.0, centre + half)]}
+
+
 def _block(items: list[EpisodeMetrics]) -> dict[str, Any]:
     return {
         "count": len(items),
-        "SR": mean_ci95(float(m.success) for m in items),
-        "SR_0_2m": mean_ci95(float(m.success_0_2m) for m in items),
+        "SR": wilson_ci95(float(m.success) for m in items),
+        "SR_0_2m": wilson_ci95(float(m.success_0_2m) for m in items),
         "SPL": mean_ci95(m.spl for m in items),
         "SPL_0_2m": mean_ci95(m.spl_0_2m for m in items),
         "SoftSPL": mean_ci95(m.soft_spl for m in items),

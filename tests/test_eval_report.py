@@ -99,7 +99,7 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     overall, long_ = hsg_a[0], hsg_a[1]
     assert overall[3] == "4" and overall[5].startswith("75.0 [") and overall[6].startswith(
         "0.750 [")
-    assert long_[3] == "2" and long_[5] == "100.0 [100.0, 100.0]"
+    assert long_[3] == "2" and long_[5] == "100.0 [34.2, 100.0]"   # Wilson, 2 of 2
     fbe = table_rows(text, "fbe")[0]
     assert fbe[3] == "5" and fbe[4] == "1" and fbe[5].startswith("40.0 [")  # 2 of 5
 

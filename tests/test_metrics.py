@@ -144,3 +144,15 @@ def test_failure_counts_cover_every_category_and_the_budget_flag():
                       "never_seen": 1, "unknown": 0, "budget_exhausted": 4}
     assert list(counts)[:len(CATEGORIES)] == list(CATEGORIES)
     assert sum(counts[c] for c in CATEGORIES) == len(items)
+
+
+def test_success_rates_get_wilson_intervals_inside_0_1():
+    from hsgnav.metrics import wilson_ci95
+
+    stats = wilson_ci95([1.0] * 9 + [0.0])          # 9 of 10
+    lo, hi = stats["ci95"]
+    assert stats["mean"] == 0.9
+    assert lo == pytest.approx(0.5958, abs=1e-3) and hi == pytest.approx(0.9821, abs=1e-3)
+    assert wilson_ci95([1.0] * 5)["ci95"][1] == 1.0    # never above 1
+    assert wilson_ci95([0.0] * 5)["ci95"][0] == 0.0
+    assert wilson_ci95([]) == {"mean": None, "ci95": None}
