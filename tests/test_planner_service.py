@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import asyncio
+
 from hsgnav.contracts.registry import channel
 from hsgnav.runner import Runner
 from hsgnav.runtime.service import start_service
@@ -53,6 +55,11 @@ def test_a_repeated_map_update_is_not_decided_twice(run):
             while third.step == 0:  # our own duplicate comes back to us too
                 third = await updates.get(timeout_s=30)
             assert third.step == 2
+            # The duplicate may be read after step 1's reply came back (a loaded machine).
+            for _ in range(100):
+                if planner.node.counters["planner.repeated_inputs"] >= 1:
+                    break
+                await asyncio.sleep(0.05)
             assert planner.node.counters["planner.repeated_inputs"] >= 1
             assert sim.node.counters.get("sim.step.errors.conflict", 0) == 0
         finally:
