@@ -225,7 +225,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         return run_matrix(runs, episodes, out_dir=Path(args.out), scenes_dir=Path(args.scenes),
                           detector=args.detector, workers=args.workers,
                           max_steps=args.max_steps, progress=not args.no_progress,
-                          pictures=not args.no_pictures, report=not args.no_report)
+                          pictures=not args.no_pictures, report=not args.no_report,
+                          resume=args.resume)
     except RunSpecError as exc:
         raise SystemExit(f"hsgnav eval: {exc}") from None
 
@@ -377,6 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true")
     ev.add_argument("--no-pictures", action="store_true", help="no per-episode pictures")
     ev.add_argument("--no-report", action="store_true", help="no OUT/report.md at the end")
+    ev.add_argument("--resume", action="store_true",
+                    help="keep the episodes a run already finished in OUT/NAME (same episode)")
     ev.set_defaults(func=cmd_eval)
 
     run = sub.add_parser("run", help="the runner alone, against services already running")

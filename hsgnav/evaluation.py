@@ -19,7 +19,9 @@ other's messages. Episodes are dealt out by scene (a scene is loaded by one work
 the largest scenes first. A pipeline whose process dies is restarted; the episode it was
 running is reported as an error and the run goes on.
 
-Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``,
+Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``
+(``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
+from the episodes it finished),
 service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
 (``OUT/report.md`` and its figures) over every run in ``OUT``.
 """
@@ -253,21 +255,42 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
 def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scenes_dir: Path,
              detector: str, workers: int, max_steps: int, router, progress: bool,
              pictures: bool = True, extra_env: dict[str, str] | None = None,
-             wait_s: float = 120.0) -> list:
-    """One run: its pipelines, its episodes dealt among them, its result files."""
+             wait_s: float = 120.0, resume: bool = False) -> list:
+    """One run: its pipelines, its episodes dealt among them, its result files.
+
+    Each finished episode is appended to ``OUT/NAME/episodes.partial.jsonl`` as it ends;
+    with ``resume`` the episodes already there (or in a finished ``episodes.jsonl``) with
+    metrics are kept and not run again."""
     from tqdm import tqdm
 
     from hsgnav.report import (
-        SUMMARY_HEADER,
-        markdown_table,
+        read_result_lines,
+        result_line,
         result_row,
         stream_header,
         stream_line,
-        summary_rows,
-        write_pictures,
-        write_results,
     )
 
+    run_dir = out_dir / spec.name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    partial = run_dir / "episodes.partial.jsonl"
+    kept = {}
+    if resume:
+        kept = read_result_lines(run_dir / "episodes.jsonl", episodes)
+        kept.update(read_result_lines(partial, episodes))
+        if kept:
+            print(f"run {spec.name}: {len(kept)} of {len(episodes)} episodes kept from "
+                  f"an earlier run ({run_dir})")
+    todo = [e for e in episodes if e.episode_id not in kept]
+    with partial.open("w", encoding="utf-8") as fh:   # what is kept, then what comes
+        for e in episodes:
+            if e.episode_id in kept:
+                fh.write(result_line(spec.name, kept[e.episode_id]))
+    if not todo:
+        return _finish(spec, episodes, list(kept.values()), run_dir=run_dir,
+                       scenes_dir=scenes_dir, detector=detector, workers=0,
+                       max_steps=max_steps, wall_s=0.0, pictures=False)
+    episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
     pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
                           rewriter=router.rewriter, extra_env=extra_env or {})
@@ -283,6 +306,8 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     def on_result(result) -> None:
         bar.write(stream_line(result_row(result)), file=sys.stdout)
         bar.update(1)
+        with partial.open("a", encoding="utf-8") as fh:
+            fh.write(result_line(spec.name, result))
 
     async def main() -> list:
         return await asyncio.gather(*(
@@ -298,26 +323,46 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         for p in pipelines:
             p.stop()
         bar.close()
-    by_id = {r.episode.episode_id: r for chunk in per_worker for r in chunk}
+    new = [r for chunk in per_worker for r in chunk]
+    return _finish(spec, episodes_all, [*kept.values(), *new], run_dir=run_dir,
+                   scenes_dir=scenes_dir, detector=detector, workers=len(chunks),
+                   max_steps=max_steps, wall_s=time.monotonic() - start,
+                   pictures=pictures, drawn=new)
+
+
+def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_dir: Path,
+            scenes_dir: Path, detector: str, workers: int, max_steps: int, wall_s: float,
+            pictures: bool, drawn: list | None = None) -> list:
+    """The run's files, in the episode file's order; the partial file goes."""
+    from hsgnav.report import (
+        SUMMARY_HEADER,
+        markdown_table,
+        summary_rows,
+        write_pictures,
+        write_results,
+    )
+
+    by_id = {r.episode.episode_id: r for r in results}
     results = [by_id[e.episode_id] for e in episodes if e.episode_id in by_id]
-    run_dir = out_dir / spec.name
     summary = write_results(run_dir, spec.name, results)
     (run_dir / "run.json").write_text(json.dumps(
-        {**spec.describe(), "detector": detector, "workers": len(chunks),
-         "max_steps": max_steps, "wall_s": round(time.monotonic() - start, 1)},
+        {**spec.describe(), "detector": detector, "workers": workers,
+         "max_steps": max_steps, "wall_s": round(wall_s, 1)},
         indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    (run_dir / "episodes.partial.jsonl").unlink(missing_ok=True)
     if pictures:
-        write_pictures(run_dir, results, scenes_dir)
+        write_pictures(run_dir, drawn if drawn is not None else results, scenes_dir)
     print()
     print(markdown_table(SUMMARY_HEADER, summary_rows(spec.name, summary)))
-    print(f"{len(results)} episodes in {time.monotonic() - start:.1f} s")
+    print(f"{len(results)} episodes in {wall_s:.1f} s")
     return results
 
 
 def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir: Path,
                scenes_dir: Path, detector: str = "noisy", workers: int = 1,
                max_steps: int = 500, progress: bool = True, pictures: bool = True,
-               extra_env: dict[str, str] | None = None, report: bool = True) -> int:
+               extra_env: dict[str, str] | None = None, report: bool = True,
+               resume: bool = False) -> int:
     """Every run on the same ``episodes`` through one router; 0 when no episode failed."""
     from hsgnav.launcher import LocalLauncher
 
@@ -335,7 +380,7 @@ def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir:
             results = run_spec(spec, episodes, out_dir=out_dir, scenes_dir=scenes_dir,
                                detector=detector, workers=workers, max_steps=max_steps,
                                router=router, progress=progress, pictures=pictures,
-                               extra_env=extra_env)
+                               extra_env=extra_env, resume=resume)
             failed += sum(r.metrics is None for r in results)
             router.check_running()
     if report:

@@ -9,6 +9,7 @@ from typing import Any
 
 import msgspec
 
+from hsgnav.episodes.model import Episode
 from hsgnav.metrics import failure_category, summarize
 from hsgnav.runner import EpisodeResult
 
@@ -100,6 +101,43 @@ def write_pictures(out_dir: str | Path, results: Sequence[EpisodeResult],
     return written
 
 
+def result_line(agent: str, r: EpisodeResult) -> str:
+    """One line of ``episodes.jsonl``."""
+    line = {"agent": agent, "episode": r.episode.to_dict(), "wall_s": r.wall_s,
+            "error": r.error, "metrics": msgspec.to_builtins(r.metrics) if r.metrics else None}
+    return json.dumps(line, sort_keys=True) + "\n"
+
+
+def read_result_lines(path: str | Path, episodes: Sequence[Episode]
+                      ) -> dict[str, EpisodeResult]:
+    """The episodes of ``episodes`` that an ``episodes.jsonl`` file already holds with
+    metrics, by episode id (for resuming a run). A line whose episode differs from the one
+    of the same id in ``episodes`` (another episode file), a line without metrics (an
+    error: run it again) and a line that does not parse (a run killed mid-write) are
+    skipped."""
+    from hsgnav.contracts.messages import EpisodeMetrics
+
+    wanted = {e.episode_id: e for e in episodes}
+    done: dict[str, EpisodeResult] = {}
+    path = Path(path)
+    if not path.is_file():
+        return done
+    for text in path.read_text(encoding="utf-8").splitlines():
+        try:
+            line = json.loads(text)
+            episode = wanted.get(line["episode"]["episode_id"])
+            if episode is None or line["episode"] != json.loads(json.dumps(episode.to_dict())):
+                continue
+            if line.get("metrics") is None:
+                continue
+            metrics = msgspec.convert(line["metrics"], EpisodeMetrics)
+        except (ValueError, KeyError, TypeError, msgspec.ValidationError):
+            continue
+        done[episode.episode_id] = EpisodeResult(episode, metrics, None,
+                                                 float(line.get("wall_s", 0.0)))
+    return done
+
+
 def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResult]
                   ) -> dict[str, Any]:
     """``episodes.jsonl`` (one line per episode), ``summary.json`` and ``summary.md``."""
@@ -107,10 +145,7 @@ def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResu
     out.mkdir(parents=True, exist_ok=True)
     with (out / "episodes.jsonl").open("w", encoding="utf-8") as fh:
         for r in results:
-            line = {"agent": agent, "episode": r.episode.to_dict(), "wall_s": r.wall_s,
-                    "error": r.error,
-                    "metrics": msgspec.to_builtins(r.metrics) if r.metrics else None}
-            fh.write(json.dumps(line, sort_keys=True) + "\n")
+            fh.write(result_line(agent, r))
     summary = summarize([r.metrics for r in results if r.metrics is not None])
     summary["errors"] = sum(r.metrics is None for r in results)
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")

@@ -83,3 +83,28 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     report = (out / "report.md").read_text()
     assert "| a " in report and "| b " in report
     assert (out / "table1.png").is_file()
+
+
+def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
+    monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    args = ["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
+            str(scenes), "--run", "oracle", "--out", str(tmp_path / "out"), "--no-progress",
+            "--no-pictures", "--no-report"]
+    assert main([*args, "--limit", "1"]) == 0
+    run_dir = tmp_path / "out" / "oracle"
+    first = (run_dir / "episodes.jsonl").read_text()
+    assert not (run_dir / "episodes.partial.jsonl").exists()
+    # A run killed midway: its partial file holds e0 and half a line.
+    (run_dir / "episodes.jsonl").unlink()
+    (run_dir / "episodes.partial.jsonl").write_text(first + '{"agent": "oracle", "epi')
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 0
+    assert "1 of 2 episodes kept" in capsys.readouterr().out
+    rows = [json.loads(line) for line in (run_dir / "episodes.jsonl").read_text().splitlines()]
+    assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
+    assert json.dumps(rows[0], sort_keys=True) + "\n" == first   # kept as it was
+    assert all(r["metrics"]["success"] for r in rows)
