@@ -101,7 +101,8 @@ def load_run(run_dir: Path) -> Run:
             metrics.append(msgspec.convert(row["metrics"], EpisodeMetrics))
     return Run(name=str(meta.get("name") or run_dir.name), agent=str(meta.get("agent", "?")),
                detector=str(meta.get("detector", "?")),
-               settings=dict(meta.get("settings") or {}), metrics=tuple(metrics),
+               settings=_bare_planner_keys(meta.get("settings") or {}),
+               metrics=tuple(metrics),
                errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
                episodes=episodes)
 
@@ -183,6 +184,12 @@ def _verdict(diff: Mapping[str, Any]) -> str:
     if behind:
         parts.append("baseline ahead on " + "+".join(behind))
     return "; ".join(parts) or "no clear difference"
+
+
+def _bare_planner_keys(settings: Mapping[str, Any]) -> dict[str, Any]:
+    """``hsgnav eval`` writes ``planner.horizon``; planner keys are the bare ones of a run
+    specification (``hsg:horizon=0``), and so they are here."""
+    return {str(k).removeprefix("planner."): v for k, v in settings.items()}
 
 
 def _settings_text(settings: Mapping[str, Any]) -> str:

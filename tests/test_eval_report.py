@@ -76,7 +76,7 @@ def four_runs(tmp_path):
                "e4": "success"}, errors=("e5",))
     write_run(tmp_path, "hsg_a", "hsg", {"horizon": 2, "levels": 2, "prior": "llm"},
               {"e0": "success", "e1": "success", "e2": "success", "e3": "seen"})
-    write_run(tmp_path, "hsg_b", "hsg", {"horizon": 4, "levels": 2, "prior": "llm"},
+    write_run(tmp_path, "hsg_b", "hsg", {"planner.horizon": 4, "planner.levels": 2, "prior": "llm"},
               {"e0": "success", "e1": "never", "e2": "success", "e3": "seen"})
     write_run(tmp_path, "hsg_c", "hsg", {"horizon": 4, "levels": 3, "prior": "llm"},
               {"e0": "wrong_stop", "e1": "never", "e2": "success", "e3": "seen"},
