@@ -1,0 +1,61 @@
+"""The frontier agent's recoveries, on hand-made maps (no services)."""
+
+from __future__ import annotations
+
+import math
+
+import msgspec
+import numpy as np
+
+from hsgnav.contracts import messages as m
+from hsgnav.nav.occupancy import FREE, OCCUPIED
+from services.planner.fbe import FbeSettings, FrontierAgent
+from services.planner.map_state import MapState
+from tests.test_hsg_service import update
+
+CELL = 0.05
+
+
+def boxed_in(yaw_rad: float) -> MapState:
+    """Open floor; occupied cells 0.3 m round the agent at (2, 2.5) except a gap to the east.
+    Inflated by the 0.18 m radius, the ring leaves no 0.25 m move free on the grid."""
+    grid = np.full((100, 200), FREE, np.uint8)
+    ys, xs = np.mgrid[0:100, 0:200]
+    d = np.hypot((xs + 0.5) * CELL - 2.0, (ys + 0.5) * CELL - 2.5)
+    bearing = np.arctan2((ys + 0.5) * CELL - 2.5, (xs + 0.5) * CELL - 2.0)
+    grid[(np.abs(d - 0.3) < 0.03) & (np.abs(bearing) > 0.35)] = OCCUPIED
+    msg = msgspec.structs.replace(update("e", 40, []),
+                                  occupancy=m.CompressedArray.from_numpy(grid),
+                                  pose=m.Pose(x_m=2.0, y_m=2.5, yaw_rad=yaw_rad))
+    state = MapState("e", agent_radius_m=0.18)
+    state.apply(msg)
+    return state
+
+
+def test_an_agent_the_inflated_map_boxes_in_probes_the_open_heading():
+    state = boxed_in(yaw_rad=math.pi / 2)              # facing north, the gap is east
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0))
+    assert agent._escape(state) == ["turn_right", "turn_right", "turn_right", "move_forward"]
+    actions = [agent.act(state).action for _ in range(30)]  # it stays where it is
+    assert actions[24:28] == ["turn_right", "turn_right", "turn_right", "move_forward"]
+
+
+def test_collision_points_are_forgotten_after_their_time():
+    state = MapState("e", agent_radius_m=0.18, blocked_ttl_steps=100)
+    state.apply(update("e", 10, []))
+    state.add_blocked(3.0, 2.5)
+    state.apply(update("e", 11, []))
+    assert not state.grid.is_navigable_xy(3.0, 2.5) and state.blocked_xy
+    state.apply(update("e", 109, []))
+    assert not state.grid.is_navigable_xy(3.0, 2.5)
+    state.apply(update("e", 110, []))
+    assert state.grid.is_navigable_xy(3.0, 2.5) and not state.blocked_xy
+
+
+def test_a_viewpoint_against_a_wall_gets_the_wide_goal():
+    state = MapState("e", agent_radius_m=0.18)
+    state.apply(update("e", 20, []))
+    agent = FrontierAgent("bed")
+    against_wall = (4.93, 1.0)                        # the wall at x = 5 m, inflated
+    assert not agent._viewpoint_mask(state, against_wall).any()
+    assert agent._viewpoint_mask(state, against_wall, wide=True).any()
