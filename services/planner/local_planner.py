@@ -75,15 +75,7 @@ class FieldFollower:
             first_value = self.value(first)
             value = first_value
             for j in self._turn_options:
-                second, collided_second = apply_action(
-                    self.grid, self._turned(first, j)[0], "move_forward",
-                    forward_m=self.motion.forward_step_m, turn_rad=self._turn_rad)
-                # The look-ahead obeys the rule of the first move: a second move that
-                # stops short counts only when partial moves do. (Counting it always made
-                # two poses each plan through the other and the agent shuttled between
-                # them for hundreds of steps.)
-                if collided_second and not allow_partial:
-                    continue
+                second = self._apply(self._turned(first, j)[0], "move_forward")
                 value = min(value, self.value(second))
             # Ties on the two-move value go to the better first move, then fewer turns:
             # otherwise near a small goal a move that gets there in two steps can win over
