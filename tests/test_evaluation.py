@@ -56,3 +56,10 @@ def test_whole_scenes_go_to_workers_largest_first_in_file_order():
     assert deal_by_scene(eps, 8) == [[e for e in eps if e.scene_id == s] for s in "acb"]
     assert [e.episode_id for e in long_episodes([episode(0, "a", 12.0), episode(1, "a")])] \
         == ["a_ep0"]
+
+
+def test_the_belief_planner_constants_are_run_keys_and_bad_values_are_refused():
+    check_run(parse_run("lam1=hsg:lam=1.0,r_succ=20,gamma=0.9,redecide_every=5"), {})
+    for bad in ("levels=3", "gamma=0", "lam=-1", "horizon=-1"):
+        with pytest.raises(RunSpecError, match="required"):
+            check_run(parse_run(f"hsg:{bad}"), {})

@@ -62,6 +62,10 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     levels: int = 2                    # 1: regions only
     evidence: bool = True              # False: the no-evidence ablation
     num_sims: int = 300
+    gamma: float = 0.95                # POUCT discount
+    r_succ: float = 10.0               # Eq. 8: reward of finding the target ...
+    lam: float = 0.1                   # ... and the cost per metre travelled (lambda)
+    redecide_every: int = 10           # steps between decisions of the hsg agent
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
@@ -70,6 +74,12 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     def __post_init__(self) -> None:
         if self.agent not in AGENTS:
             raise ValueError(f"agent: must be one of {', '.join(AGENTS)}, got '{self.agent}'")
+        if self.horizon < 0 or self.levels not in (1, 2) or self.num_sims < 1:
+            raise ValueError("horizon >= 0, levels 1 or 2 and num_sims >= 1 are required, "
+                             f"got {self.horizon}, {self.levels}, {self.num_sims}")
+        if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
+            raise ValueError("0 < gamma <= 1, lam >= 0 and redecide_every >= 1 are required, "
+                             f"got {self.gamma}, {self.lam}, {self.redecide_every}")
 
 
 class PlannerService(Service[PlannerConfig]):
@@ -180,7 +190,8 @@ class PlannerService(Service[PlannerConfig]):
                 agent_class = HsgAgent if c.agent == "hsg" else GreedySemanticAgent
                 self._fbe = agent_class(info.object_category, HsgAgentSettings(
                     fbe=fbe, horizon=c.horizon, levels=c.levels, evidence=c.evidence,
-                    num_sims=c.num_sims, seed=c.seed))
+                    num_sims=c.num_sims, gamma=c.gamma, r_succ=c.r_succ, lam=c.lam,
+                    redecide_every=c.redecide_every, seed=c.seed))
                 self._target_text = info.instance_text or info.object_category
             else:
                 self._fbe = FrontierAgent(info.object_category, fbe)
