@@ -102,3 +102,12 @@ def test_with_nothing_reachable_the_agent_falls_back_instead_of_failing():
     boxed_in = np.full(state.grid.shape, np.inf)     # e.g. a false obstacle all round
     assert agent._choose(state, list(state.frontiers), boxed_in) == []
     assert agent._first_of_tour(state, list(state.frontiers), boxed_in) is None
+
+
+def test_the_agent_never_stops_while_a_frontier_is_left(monkeypatch):
+    """Seen in the 240-episode run: the chosen node had no reachable frontier, the tour
+    came back empty and the agent called stop at step 17 with frontiers all round."""
+    agent, state = setup("armchair", pose_x=4.0)
+    monkeypatch.setattr(HsgAgent, "_nearest", lambda self, state, candidates: None)
+    decision = agent.act(state)
+    assert decision.action != "stop" and decision.reason == "explore"

@@ -207,6 +207,19 @@ class FrontierAgent:
             frontier = self._current_frontier(state)
         if self.m.looked_at or self.m.unreachable:
             return Decision("turn_left", "wait")  # until those frontiers get another chance
+        remaining = self._candidates(state)
+        if remaining:
+            # Frontiers remain but the agent's own choice gave none (the hsg agent's chosen
+            # node may have no reachable frontier): never stop while a frontier is left.
+            # Take the plain nearest one, or wait until the map changes.
+            nearest = FrontierAgent._nearest(self, state, remaining)
+            if nearest is not None:
+                action = self._follow(state, self._viewpoint_mask(state,
+                                                                   nearest.viewpoint_xy_m))
+                if action is not None:
+                    return Decision(action, "explore")
+            self.m.unreachable.update(f.id for f in remaining)
+            return Decision("turn_left", "wait")
         return Decision("stop", "done")
 
     def _viewpoint_mask(self, state: MapState, xy: tuple[float, float],
