@@ -111,3 +111,14 @@ def test_the_agent_never_stops_while_a_frontier_is_left(monkeypatch):
     monkeypatch.setattr(HsgAgent, "_nearest", lambda self, state, candidates: None)
     decision = agent.act(state)
     assert decision.action != "stop" and decision.reason == "explore"
+
+
+def test_unexplored_prior_keeps_the_frontiers_of_the_best_zone_prior():
+    agent, state = setup("armchair", pose_x=4.0)
+    import numpy as np
+
+    reachable = np.zeros(state.grid.shape)
+    best = agent._most_promising(state, agent.view, list(state.frontiers), reachable)
+    values = {f.id: agent.frontier_value(agent.view, f) for f in state.frontiers}
+    assert best and all(values[f.id] >= max(values.values()) - 0.02 for f in best)
+    assert 1 not in {f.id for f in best}          # the bedroom's frontier scores lowest

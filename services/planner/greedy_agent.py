@@ -3,9 +3,9 @@
 VLFM (Yokoyama et al., 2024) keeps a value map of image-text similarity and walks to the
 frontier whose value is highest, with no lookahead and no travel cost. Here the value of a
 frontier is the gateway's prior of the scene-graph node it lies in: its zone, else the zone
-nearest to it within :attr:`GreedySettings.nearby_m` (a frontier is at the edge of the
+nearest to it within ``HsgAgentSettings.nearby_m`` (a frontier is at the edge of the
 known map, often just outside every zone), else the region of that zone; frontiers near no
-node get :data:`~services.planner.belief.FALLBACK_PRIOR`. Ties (values within
+node get ``FALLBACK_PRIOR`` (``HsgAgent.frontier_value``). Ties (values within
 ``tie_margin``) go to the geodesically nearest frontier. Same services, same priors, same
 motion as ``hsg``: the only difference is the decision rule, which is what the comparison
 is for.
@@ -19,15 +19,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from hsgnav.contracts.messages import Frontier
-from services.planner.belief import FALLBACK_PRIOR
-from services.planner.graph_view import GraphView
 from services.planner.hsg_agent import HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 
 
 @dataclass(frozen=True)
 class GreedySettings:
-    nearby_m: float = 2.0       # a frontier outside every zone takes a zone this close
     tie_margin: float = 0.02    # values this close count as equal (then: nearest first)
 
 
@@ -36,25 +33,6 @@ class GreedySemanticAgent(HsgAgent):
                  greedy: GreedySettings | None = None) -> None:
         super().__init__(target_category, settings)
         self.gs = greedy or GreedySettings()
-
-    def frontier_value(self, view: GraphView, frontier: Frontier) -> float:
-        zone = view.zone_at(frontier.centroid_xy_m) or self._nearby_zone(view, frontier)
-        if zone is None:
-            return FALLBACK_PRIOR
-        for node_id in (zone, view.region_of(zone)):
-            if node_id is not None and node_id in view.nodes:
-                prior = self.priors.get(view.nodes[node_id].description)
-                if prior is not None:
-                    return float(prior)
-        return FALLBACK_PRIOR
-
-    def _nearby_zone(self, view: GraphView, frontier: Frontier) -> str | None:
-        best, best_d = None, self.gs.nearby_m
-        for zone in view.layer("zone"):
-            d = math.dist(zone.centroid_xy_m, frontier.centroid_xy_m)
-            if d <= best_d:
-                best, best_d = zone.id, d
-        return best
 
     def _choose(self, state: MapState, candidates: list[Frontier],
                 from_agent: np.ndarray) -> list[Frontier]:

@@ -36,7 +36,7 @@ import numpy as np
 
 from hsgnav.contracts.messages import Frontier
 from hsgnav.nav.geodesic import distance_field
-from services.planner.belief import UNEXPLORED, belief, ig_threshold
+from services.planner.belief import FALLBACK_PRIOR, UNEXPLORED, belief, ig_threshold
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
 from services.planner.hsg_sim import GraphSim, add_virtual_node
@@ -58,6 +58,12 @@ class HsgAgentSettings:
     lam: float = 0.1
     levels: int = 2                  # 1: regions only (no zone level)
     evidence: bool = True            # False: the "no evidence" ablation (belief = prior)
+    # visit(r_u): "tour" = the tour of every frontier (Alg. 1's global frontier tour);
+    # "prior" = of the frontiers of the highest prior (of the zone each lies in, within
+    # unexplored_margin of the best), as greedy-semantic ranks them (an experiment)
+    unexplored: str = "tour"
+    unexplored_margin: float = 0.02
+    nearby_m: float = 2.0            # a frontier outside every zone takes a zone this close
     redecide_every: int = 10
     seed: int = 0
 
@@ -117,6 +123,8 @@ class HsgAgent(FrontierAgent):
             return self._level(state, view, zones, by_zone, [], from_agent, seed_offset=1)
 
         kind, node = hierarchical_select(level, zone_level)
+        if kind == "visit_unexplored" and self.hs.unexplored == "prior":
+            outside = self._most_promising(state, view, candidates, from_agent)
         log.debug("step %d: %s %s (region belief %s; %d frontiers)", state.step, kind, node,
                   {a: round(b, 3) for a, b in zip(level.planner.sim.actions, level.belief,
                                                   strict=True)}, len(candidates))
@@ -131,6 +139,41 @@ class HsgAgent(FrontierAgent):
             chosen = view.frontiers_by_node(candidates, "zone")[0].get(node, [])
         self._chosen = {f.id for f in chosen}
         return chosen
+
+    # --- frontier values (the zone priors) ---------------------------------------------
+    def frontier_value(self, view: GraphView, frontier: Frontier) -> float:
+        """The prior of the zone ``frontier`` lies in (else of the zone within
+        ``nearby_m``, else of that zone's region); FALLBACK_PRIOR near no node."""
+        zone = view.zone_at(frontier.centroid_xy_m) or self._nearby_zone(view, frontier)
+        if zone is None:
+            return FALLBACK_PRIOR
+        for node_id in (zone, view.region_of(zone)):
+            if node_id is not None and node_id in view.nodes:
+                prior = self.priors.get(view.nodes[node_id].description)
+                if prior is not None:
+                    return float(prior)
+        return FALLBACK_PRIOR
+
+    def _nearby_zone(self, view: GraphView, frontier: Frontier) -> str | None:
+        best, best_d = None, self.hs.nearby_m
+        for zone in view.layer("zone"):
+            d = math.dist(zone.centroid_xy_m, frontier.centroid_xy_m)
+            if d <= best_d:
+                best, best_d = zone.id, d
+        return best
+
+    def _most_promising(self, state: MapState, view: GraphView, candidates: list[Frontier],
+                        from_agent: np.ndarray) -> list[Frontier]:
+        """The reachable frontiers whose value is within ``unexplored_margin`` of the best:
+        where unexplored space is entered from the zones that look most like the target's
+        surroundings (r_u's prior is high exactly when no explored region scores well, and
+        then the zones still order the frontiers)."""
+        scored = [(self.frontier_value(view, f), f) for f in candidates
+                  if math.isfinite(self._at(state, from_agent, f.viewpoint_xy_m))]
+        if not scored:
+            return list(candidates)
+        top = max(v for v, _ in scored)
+        return [f for v, f in scored if v >= top - self.hs.unexplored_margin]
 
     def _level(self, state: MapState, view: GraphView, ids: list[str],
                grouped: dict[str, list[Frontier]], outside: list[Frontier],

@@ -66,6 +66,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     r_succ: float = 10.0               # Eq. 8: reward of finding the target ...
     lam: float = 0.1                   # ... and the cost per metre travelled (lambda)
     redecide_every: int = 10           # steps between decisions of the hsg agent
+    unexplored: str = "tour"           # visit(r_u): "tour" (all frontiers) | "prior" (best)
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
@@ -77,6 +78,8 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
         if self.horizon < 0 or self.levels not in (1, 2) or self.num_sims < 1:
             raise ValueError("horizon >= 0, levels 1 or 2 and num_sims >= 1 are required, "
                              f"got {self.horizon}, {self.levels}, {self.num_sims}")
+        if self.unexplored not in ("prior", "tour"):
+            raise ValueError(f"unexplored: must be prior or tour, got '{self.unexplored}'")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
             raise ValueError("0 < gamma <= 1, lam >= 0 and redecide_every >= 1 are required, "
                              f"got {self.gamma}, {self.lam}, {self.redecide_every}")
@@ -191,7 +194,8 @@ class PlannerService(Service[PlannerConfig]):
                 self._fbe = agent_class(info.object_category, HsgAgentSettings(
                     fbe=fbe, horizon=c.horizon, levels=c.levels, evidence=c.evidence,
                     num_sims=c.num_sims, gamma=c.gamma, r_succ=c.r_succ, lam=c.lam,
-                    redecide_every=c.redecide_every, seed=c.seed))
+                    redecide_every=c.redecide_every, unexplored=c.unexplored,
+                    seed=c.seed))
                 self._target_text = info.instance_text or info.object_category
             else:
                 self._fbe = FrontierAgent(info.object_category, fbe)
