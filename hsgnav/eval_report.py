@@ -40,7 +40,7 @@ from hsgnav.metrics import (
     mean_ci95,
     summarize,
 )
-from hsgnav.report import markdown_table
+from hsgnav.report import _fmt, markdown_table  # one formatting of 'mean [lo, hi]'
 
 BASELINE_AGENTS = ("fbe", "greedy-semantic")
 CURVE_KEYS = ("horizon", "levels")
@@ -120,14 +120,6 @@ def _long(items: Sequence[EpisodeMetrics]) -> list[EpisodeMetrics]:
     return [m for m in items if m.d0_m > LONG_EPISODE_D0_M]
 
 
-def _fmt(stat: Mapping[str, Any], scale: float = 1.0, digits: int = 3) -> str:
-    if stat["mean"] is None:
-        return "-"
-    text = f"{stat['mean'] * scale:.{digits}f}"
-    if stat["ci95"] is not None:
-        lo, hi = stat["ci95"]
-        text += f" [{lo * scale:.{digits}f}, {hi * scale:.{digits}f}]"
-    return text
 
 
 def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES,
