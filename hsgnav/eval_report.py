@@ -40,7 +40,7 @@ from hsgnav.metrics import (
     mean_ci95,
     summarize,
 )
-from hsgnav.report import _fmt, markdown_table  # one formatting of 'mean [lo, hi]'
+from hsgnav.report import format_stat, markdown_table
 
 BASELINE_AGENTS = ("fbe", "greedy-semantic")
 CURVE_KEYS = ("horizon", "levels")
@@ -241,8 +241,8 @@ def _table1(runs: Sequence[Run], summaries: Sequence[dict]) -> list[str]:
             b = s[key]
             rows.append((r.name, r.agent, r.detector, str(b["count"]),
                          str(r.errors) if key == "overall" else "",
-                         _fmt(b["SR"], 100, 1), _fmt(b["SPL"]), _fmt(b["SoftSPL"]),
-                         _fmt(b["DTG_m"], 1, 2)))
+                         format_stat(b["SR"], 100, 1), format_stat(b["SPL"]),
+                         format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2)))
         lines += [f"### Episodes: {subset}", "", markdown_table(TABLE1_HEADER, rows), ""]
     return lines
 
@@ -262,8 +262,8 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
             diffs = paired_differences(a, b)
             for subset, key in SUBSETS:
                 d = diffs[key]
-                rows.append((a.name, b.name, subset, str(d["n"]), _fmt(d["SR_pp"], 1, 1),
-                             _fmt(d["SPL"]), _verdict(d)))
+                rows.append((a.name, b.name, subset, str(d["n"]), format_stat(d["SR_pp"], 1, 1),
+                             format_stat(d["SPL"]), _verdict(d)))
     header = ("hsg run", "baseline run", "subset", "n common", "ΔSR pp", "ΔSPL", "verdict")
     return lines + [markdown_table(header, rows), ""]
 
@@ -280,8 +280,9 @@ def _table3(runs: Sequence[Run]) -> list[str]:
     for r in hsg:
         b = summarize(list(r.metrics))["long_d0_gt_10m"]
         diff = "(reference)" if r is ref else (_settings_diff(r, ref) or "(same)")
-        rows.append((r.name, diff, str(b["count"]), _fmt(b["SR"], 100, 1), _fmt(b["SPL"]),
-                     _fmt(b["SoftSPL"]), _fmt(b["DTG_m"], 1, 2)))
+        rows.append((r.name, diff, str(b["count"]), format_stat(b["SR"], 100, 1),
+                     format_stat(b["SPL"]), format_stat(b["SoftSPL"]),
+                     format_stat(b["DTG_m"], 1, 2)))
     header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m")
     return lines + [markdown_table(header, rows), ""]
 
@@ -302,8 +303,8 @@ def _curve_section(points: Sequence[dict[str, Any]], png: str | None) -> list[st
     lines = [f"## Level × horizon (Fig. 4; hsg, d0 > {LONG_EPISODE_D0_M:g} m)", ""]
     if not points:
         return lines + ["No hsg runs that differ only in horizon and levels.", ""]
-    rows = [(str(p["L"]), str(p["H"]), p["run"], str(p["n"]), _fmt(p["SR"], 100, 1),
-             _fmt(p["SPL"])) for p in points]
+    rows = [(str(p["L"]), str(p["H"]), p["run"], str(p["n"]), format_stat(p["SR"], 100, 1),
+             format_stat(p["SPL"])) for p in points]
     lines += [markdown_table(("L", "H", "run", "n", "SR %", "SPL"), rows), ""]
     if png:
         lines += [f"![SR and SPL against the horizon]({png})", ""]

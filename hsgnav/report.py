@@ -54,7 +54,7 @@ def markdown_table(header: Sequence[str], rows: Sequence[Sequence[str]]) -> str:
     return "\n".join([line(header), sep, *(line(r) for r in rows)])
 
 
-def _fmt(stat: dict[str, Any], scale: float = 1.0, digits: int = 3) -> str:
+def format_stat(stat: dict[str, Any], scale: float = 1.0, digits: int = 3) -> str:
     if stat["mean"] is None:
         return "-"
     text = f"{stat['mean'] * scale:.{digits}f}"
@@ -71,9 +71,9 @@ def summary_rows(agent: str, summary: dict[str, Any]) -> list[tuple[str, ...]]:
     rows = []
     for subset, key in (("all", "overall"), ("d0 > 10 m", "long_d0_gt_10m")):
         b = summary[key]
-        rows.append((agent, subset, str(b["count"]), _fmt(b["SR"], 100, 1),
-                     _fmt(b["SR_0_2m"], 100, 1), _fmt(b["SPL"]), _fmt(b["SoftSPL"]),
-                     _fmt(b["DTG_m"], 1, 2)))
+        rows.append((agent, subset, str(b["count"]), format_stat(b["SR"], 100, 1),
+                     format_stat(b["SR_0_2m"], 100, 1), format_stat(b["SPL"]),
+                     format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2)))
     return rows
 
 
