@@ -58,10 +58,11 @@ class HsgAgentSettings:
     lam: float = 0.1
     levels: int = 2                  # 1: regions only (no zone level)
     evidence: bool = True            # False: the "no evidence" ablation (belief = prior)
-    # visit(r_u): "tour" = the tour of every frontier (Alg. 1's global frontier tour);
-    # "prior" = of the frontiers of the highest prior (of the zone each lies in, within
-    # unexplored_margin of the best), as greedy-semantic ranks them (an experiment)
-    unexplored: str = "tour"
+    # visit(r_u): "prior" = the tour of the frontiers of the highest prior (of the zone
+    # each lies in, within unexplored_margin of the best), as greedy-semantic ranks them;
+    # "tour" = the tour of every frontier, Alg. 1's global frontier tour (docs/BENCHMARKS.md
+    # has both on the 240-episode set: prior 85.8 % / 0.440, tour 83.3 % / 0.422)
+    unexplored: str = "prior"
     unexplored_margin: float = 0.02
     nearby_m: float = 2.0            # a frontier outside every zone takes a zone this close
     redecide_every: int = 10

@@ -66,7 +66,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     r_succ: float = 10.0               # Eq. 8: reward of finding the target ...
     lam: float = 0.1                   # ... and the cost per metre travelled (lambda)
     redecide_every: int = 10           # steps between decisions of the hsg agent
-    unexplored: str = "tour"           # visit(r_u): "tour" (all frontiers) | "prior" (best)
+    unexplored: str = "prior"          # visit(r_u): "prior" (best zone priors) | "tour" (all)
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
