@@ -253,11 +253,7 @@ class FrontierAgent:
 
     def _nearest(self, state: MapState, candidates: list):
         # Yamauchi: the nearest frontier by geodesic distance from the agent.
-        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
-        start = np.zeros(state.grid.shape, dtype=bool)
-        if state.grid.in_bounds(row, col):
-            start[row, col] = True
-        from_agent = distance_field(state.grid, start | self._near_agent(state))
+        from_agent = self._from_agent(state)
         best, best_d = None, math.inf
         for f in candidates:
             r, c = state.grid.world_to_cell(*f.viewpoint_xy_m)
@@ -268,6 +264,14 @@ class FrontierAgent:
             return None
         self.m.frontier_id = best.id
         return best
+
+    def _from_agent(self, state: MapState) -> np.ndarray:
+        """Geodesic distance (m) from the agent on the inflated grid (FMM)."""
+        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
+        start = np.zeros(state.grid.shape, dtype=bool)
+        if state.grid.in_bounds(row, col):
+            start[row, col] = True
+        return distance_field(state.grid, start | self._near_agent(state))
 
     def _near_agent(self, state: MapState, radius_m: float = 0.3) -> np.ndarray:
         """Navigable cells near the agent: its own cell may be inside the inflation of an

@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hsgnav.contracts.messages import Frontier
-from hsgnav.nav.geodesic import distance_field
 from services.planner.belief import FALLBACK_PRIOR, UNEXPLORED, belief, ig_threshold
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
@@ -224,13 +223,6 @@ class HsgAgent(FrontierAgent):
                 cost[j, k] = math.dist(f.viewpoint_xy_m, g.viewpoint_xy_m)
         order = open_tour(cost, seed=self.hs.seed).order
         return points[order[0] - 1] if order else None
-
-    def _from_agent(self, state: MapState) -> np.ndarray:
-        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
-        start = np.zeros(state.grid.shape, dtype=bool)
-        if state.grid.in_bounds(row, col):
-            start[row, col] = True
-        return distance_field(state.grid, start | self._near_agent(state))
 
     @staticmethod
     def _at(state: MapState, field_m: np.ndarray, xy: tuple[float, float]) -> float:
