@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 import shutil
 
+import pytest
+
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
 from tests.conftest import DATA
@@ -39,12 +41,20 @@ def test_scenes_show_writes_a_png(tmp_path):
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_eval_runs_the_example_episodes_through_the_services(tmp_path, monkeypatch, capsys):
+@pytest.fixture
+def two_rooms_scenes(tmp_path, monkeypatch):
+    """A scenes folder with the example scene, and small frames for the sim."""
     monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
     monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
     scenes = tmp_path / "scenes"
     scenes.mkdir()
     shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    return scenes
+
+
+def test_eval_runs_the_example_episodes_through_the_services(tmp_path, two_rooms_scenes,
+                                                             capsys):
+    scenes = two_rooms_scenes
     code = main(["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
                  str(scenes), "--agent", "oracle", "--out", str(tmp_path / "out"),
                  "--no-progress"])
@@ -85,12 +95,8 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     assert (out / "table1.png").is_file()
 
 
-def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
-    monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
-    scenes = tmp_path / "scenes"
-    scenes.mkdir()
-    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes, capsys):
+    scenes = two_rooms_scenes
     args = ["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
             str(scenes), "--run", "oracle", "--out", str(tmp_path / "out"), "--no-progress",
             "--no-pictures", "--no-report"]
