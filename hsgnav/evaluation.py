@@ -43,9 +43,9 @@ from hsgnav.episodes.model import Episode
 
 log = logging.getLogger(__name__)
 
+_GRAPH_PIPELINE = ["sim", "mapper", "vlm_gateway", "hsg", "planner"]
 AGENT_SERVICES = {"oracle": ["sim", "planner"], "fbe": ["sim", "mapper", "planner"],
-                  "hsg": ["sim", "mapper", "vlm_gateway", "hsg", "planner"],
-                  "greedy-semantic": ["sim", "mapper", "vlm_gateway", "hsg", "planner"]}
+                  "hsg": _GRAPH_PIPELINE, "greedy-semantic": _GRAPH_PIPELINE}
 PROCESS_ENV = {"sim": "SIM", "mapper": "MAPPER", "hsg": "HSG", "planner": "PLANNER",
                "vlm_gateway": "VLM_GATEWAY"}
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
