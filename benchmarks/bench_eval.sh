@@ -1,12 +1,15 @@
 #!/usr/bin/env bash
 # The issue-6 evaluation: 24 generated houses (seed 200) x 10 ObjectNav episodes, noisy
 # detection, offline prior, 320x240, through the real services over Zenoh.
-#   benchmarks/bench_eval.sh [OUT_DIR] [main|ablation|curve|all] [WORKERS]
-# main:     hsg, fbe, greedy-semantic and oracle on all 240 episodes (Tab. 1)
-# ablation: full, H = 0, levels 1, no evidence on the first 60 episodes with d0 > 10 m (Tab. 3);
-#           the full run doubles as the determinism check against the main hsg run
-# curve:    levels {1, 2} x horizon {0..5} on the same 60 long episodes (Fig. 4)
-# Tables and figures: OUT_DIR/{main,ablation,curve}/report.md (python -m hsgnav.eval_report DIR)
+#   benchmarks/bench_eval.sh [OUT_DIR] [main|long|all] [WORKERS]
+# main: hsg, fbe, greedy-semantic and oracle on all 240 episodes (Tab. 1)
+# long: on the first 60 episodes with d0 > 10 m, one set of runs for both the ablations
+#       (Tab. 3: full, H = 0, levels 1, no evidence) and the level x horizon curve (Fig. 4:
+#       levels {1, 2} x horizon {0..5}). full = l2h3 (the defaults), H = 0 = l2h0 and
+#       levels 1 = l1h3 are curve points, so 13 runs, not 16; the ablation runs go first,
+#       and --resume (added by hand) continues an interrupted set. The full run doubles as
+#       the determinism check against the main hsg run on the same episodes.
+# Tables and figures: OUT_DIR/{main,long}/report.md (python -m hsgnav.eval_report DIR)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-runs/eval200}"
@@ -24,12 +27,11 @@ if [[ $what == main || $what == all ]]; then
       --out "$out/main"
 fi
 long=(--long-only --limit 60)
-if [[ $what == ablation || $what == all ]]; then
-  $hsgnav eval "${common[@]}" "${long[@]}" --run hsg_long=hsg --run h0=hsg:horizon=0 \
-      --run l1=hsg:levels=1 --run noev=hsg:evidence=false --out "$out/ablation"
-fi
-if [[ $what == curve || $what == all ]]; then
-  runs=()
-  for l in 1 2; do for h in 0 1 2 3 4 5; do runs+=(--run "l${l}h${h}=hsg:levels=$l,horizon=$h"); done; done
-  $hsgnav eval "${common[@]}" "${long[@]}" "${runs[@]}" --out "$out/curve"
+if [[ $what == long || $what == all ]]; then
+  runs=(--run l2h3=hsg:levels=2,horizon=3 --run l2h0=hsg:levels=2,horizon=0
+        --run l1h3=hsg:levels=1,horizon=3 --run noev=hsg:levels=2,horizon=3,evidence=false)
+  for l in 1 2; do for h in 0 1 2 3 4 5; do
+    [[ $l$h == 20 || $l$h == 23 || $l$h == 13 ]] || runs+=(--run "l${l}h${h}=hsg:levels=$l,horizon=$h")
+  done; done
+  $hsgnav eval "${common[@]}" "${long[@]}" "${runs[@]}" "${@:4}" --out "$out/long"
 fi
