@@ -7,15 +7,18 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
 * Table 1: n, SR, SPL, SoftSPL, DTG per run, over all episodes and over d0 > 10 m;
 * paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy-semantic``)
   on the episodes both have, with a paired bootstrap 95 % interval;
-* Table 3: the ``hsg`` runs (ablations) on d0 > 10 m, with the settings that differ from
-  the first ``hsg`` run;
+* Table 3: the ``hsg`` runs that differ from the first ``hsg`` run in one setting (the
+  ablations), on d0 > 10 m, with their paired difference to it;
 * the level × horizon curve (Fig. 4) when ``hsg`` runs differ only in ``horizon`` and
   ``levels``;
 * failure categories (``hsgnav.metrics.failure_category``) per run, and per episode in
   ``failures.csv``;
 
 and ``table1.png``, ``failures.png`` and (when it applies) ``curve.png`` beside it.
-``python -m hsgnav.eval_report OUT`` rewrites all of it from the run directories.
+``python -m hsgnav.eval_report OUT`` rewrites all of it from the run directories;
+``--with RUN_DIR`` adds a run from elsewhere (a baseline of the main evaluation), cut to
+the episodes of OUT's runs, so that an ablation set is compared with the baselines on the
+same episodes.
 """
 
 from __future__ import annotations
@@ -112,6 +115,18 @@ def load_runs(out_dir: Path) -> list[Run]:
     out_dir = Path(out_dir)
     return [load_run(d) for d in sorted(out_dir.iterdir())
             if d.is_dir() and (d / "run.json").is_file()]
+
+
+def restrict(run: Run, episode_ids: set[str]) -> Run:
+    """``run`` with only the episodes in ``episode_ids`` (errors included), e.g. a baseline
+    of the main evaluation cut to the episodes of an ablation set."""
+    keep = [e for e in run.episode_ids if e in episode_ids]
+    return Run(name=run.name, agent=run.agent, detector=run.detector, settings=run.settings,
+               metrics=tuple(m for m in run.metrics if m.episode_id in episode_ids),
+               errors=sum(1 for e, _ in run.error_list if e in episode_ids),
+               episode_ids=tuple(keep),
+               error_list=tuple(x for x in run.error_list if x[0] in episode_ids),
+               episodes={e: v for e, v in run.episodes.items() if e in episode_ids})
 
 
 # --- statistics --------------------------------------------------------------------------
@@ -268,22 +283,36 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
     return lines + [markdown_table(header, rows), ""]
 
 
-def _table3(runs: Sequence[Run]) -> list[str]:
+def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
     hsg = [r for r in runs if r.agent == "hsg"]
     lines = [f"## Table 3: ablations (hsg, d0 > {LONG_EPISODE_D0_M:g} m)", ""]
     if not hsg:
         return lines + ["No hsg run.", ""]
-    ref = hsg[0]
-    lines += [f"Settings that differ from the first hsg run, `{ref.name}` "
-              f"({ref.detector} detector; {_settings_text(ref.settings)}).", ""]
+    ref = next((r for r in hsg if r.name == reference), hsg[0])
+    ablations = [r for r in hsg
+                 if r is ref or (r.detector == ref.detector
+                                 and len(_settings_diff(r, ref).split(", ")) == 1)]
+    left_out = len(hsg) - len(ablations)
+    lines += [f"Runs that differ from the reference hsg run, `{ref.name}` "
+              f"({ref.detector} detector; {_settings_text(ref.settings)}), in one setting. "
+              f"Δ: that run minus the reference on their common episodes with d0 > "
+              f"{LONG_EPISODE_D0_M:g} m, with a 95 % paired bootstrap interval; SR in "
+              f"percentage points."
+              + (f" {left_out} hsg run(s) that differ in more settings are left out "
+                 f"(see the curve)." if left_out else ""), ""]
     rows = []
-    for r in hsg:
+    for r in ablations:
         b = summarize(list(r.metrics))["long_d0_gt_10m"]
-        diff = "(reference)" if r is ref else (_settings_diff(r, ref) or "(same)")
+        if r is ref:
+            diff, d_sr, d_spl = "(reference)", "", ""
+        else:
+            diff = _settings_diff(r, ref) or "(same)"
+            d = paired_differences(r, ref)["long_d0_gt_10m"]
+            d_sr, d_spl = format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"])
         rows.append((r.name, diff, str(b["count"]), format_stat(b["SR"], 100, 1),
                      format_stat(b["SPL"]), format_stat(b["SoftSPL"]),
-                     format_stat(b["DTG_m"], 1, 2)))
-    header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m")
+                     format_stat(b["DTG_m"], 1, 2), d_sr, d_spl))
+    header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m", "ΔSR pp", "ΔSPL")
     return lines + [markdown_table(header, rows), ""]
 
 
@@ -376,13 +405,17 @@ def _errors_section(runs: Sequence[Run]) -> list[str]:
     return lines + [""]
 
 
-def write_eval_report(out_dir: Path, runs: list[Run] | None = None) -> Path:
+def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
+                      reference: str | None = None) -> Path:
     """``out_dir/report.md`` (+ ``failures.csv`` and the PNGs) over ``runs``, by default
-    every run directory under ``out_dir`` (:func:`load_runs`); returns the report path."""
+    every run directory under ``out_dir`` (:func:`load_runs`); Table 3 compares with the
+    hsg run named ``reference`` (default: the first hsg run). Returns the report path."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     if runs is None:
         runs = load_runs(out_dir)
+    if reference is not None and reference not in {r.name for r in runs}:
+        raise ValueError(f"reference run {reference!r} is not among the runs")
     summaries = [summarize(list(r.metrics)) for r in runs]
     lines = ["# Evaluation report", ""]
     if not runs:
@@ -402,7 +435,7 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None) -> Path:
     plot_table1(out_dir / "table1.png", runs, summaries)
     lines += ["![SR and SPL per run](table1.png)", ""]
     lines += _paired_section(runs)
-    lines += _table3(runs)
+    lines += _table3(runs, reference)
     group = curve_runs(runs)
     points = _curve_points(group) if group else []
     png = None
@@ -523,10 +556,28 @@ def main(argv: Sequence[str] | None = None) -> int:
         description="Rewrite OUT/report.md (tables, failures.csv, PNGs) from the run "
                     "directories OUT/<name>/{run.json,episodes.jsonl}.")
     parser.add_argument("out", type=Path, help="the evaluation's output folder")
+    parser.add_argument("--with", dest="extra", type=Path, action="append", default=[],
+                        metavar="RUN_DIR",
+                        help="also a run directory from elsewhere (e.g. a baseline of the "
+                             "main evaluation), cut to the episodes of OUT's runs; "
+                             "repeatable")
+    parser.add_argument("--reference", metavar="RUN",
+                        help="the hsg run Table 3 compares with (default: the first)")
     args = parser.parse_args(argv)
     if not args.out.is_dir():
         parser.error(f"{args.out} is not a folder")
-    print(write_eval_report(args.out))
+    runs = load_runs(args.out)
+    ids = {e for r in runs for e in r.episode_ids}
+    for d in args.extra:
+        if not (d / "run.json").is_file():
+            parser.error(f"--with {d}: no run.json there (not a run directory)")
+        extra = load_run(d)
+        if extra.name in {r.name for r in runs}:
+            parser.error(f"--with {d}: a run named {extra.name!r} is already in {args.out}")
+        runs.append(restrict(extra, ids) if ids else extra)
+    if args.reference is not None and args.reference not in {r.name for r in runs}:
+        parser.error(f"--reference {args.reference}: no such run in {args.out}")
+    print(write_eval_report(args.out, runs, args.reference))
     return 0
 
 

@@ -116,8 +116,12 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     # Table 3 and the curve
     text = section(report, "Table 3")
     assert table_rows(text, "hsg_a")[0][1:3] == ["(reference)", "2"]
-    assert table_rows(text, "hsg_b")[0][1] == "horizon=4"
-    assert table_rows(text, "hsg_c")[0][1] == "horizon=4, levels=3"
+    hsg_b = table_rows(text, "hsg_b")[0]
+    assert hsg_b[1] == "horizon=4"
+    # paired on the long episodes e0, e1: ΔSR = (0 - 100) / 2, ΔSPL = (0 - 1) / 2
+    assert hsg_b[7].startswith("-50.0 [") and hsg_b[8].startswith("-0.500 [")
+    assert table_rows(text, "hsg_c") == []      # two settings differ: only in the curve
+    assert "1 hsg run(s) that differ in more settings are left out" in text
     assert table_rows(text, "fbe") == []
     text = section(report, "Level × horizon")
     assert "![SR and SPL against the horizon](curve.png)" in text
@@ -182,3 +186,31 @@ def test_paired_bootstrap_is_seeded_and_brackets_the_mean():
     assert a["mean"] == pytest.approx(0.6) and a["n"] == 5
     assert a["ci95"][0] <= 0.6 <= a["ci95"][1]
     assert paired_bootstrap([2.0, 2.0])["ci95"] == [2.0, 2.0]
+
+
+def test_reference_and_runs_from_elsewhere_cut_to_the_same_episodes(tmp_path):
+    """An ablation set compared with a baseline of the main evaluation: ``--with`` adds the
+    baseline, cut to the ablation's episodes; ``--reference`` picks Table 3's reference."""
+    main_dir, long_dir = tmp_path / "main", tmp_path / "long"
+    main_dir.mkdir()
+    long_dir.mkdir()
+    write_run(main_dir, "fbe", "fbe", {},
+              {"e0": "success", "e1": "never", "e2": "success", "e3": "never"},
+              errors=("e5",))
+    write_run(long_dir, "a_h0", "hsg", {"horizon": 0}, {"e0": "never", "e1": "never"})
+    write_run(long_dir, "b_h3", "hsg", {"horizon": 3}, {"e0": "success", "e1": "success"})
+    assert main([str(long_dir), "--with", str(main_dir / "fbe"), "--reference", "b_h3"]) == 0
+    text = (long_dir / "report.md").read_text()
+    fbe = table_rows(section(text, "Table 1"), "fbe")[0]
+    assert fbe[3] == "2" and fbe[4] == "0" and fbe[5].startswith("50.0 [")   # e0, e1 only
+    table3 = section(text, "Table 3")
+    assert table_rows(table3, "b_h3")[0][1] == "(reference)"
+    assert table_rows(table3, "a_h0")[0][7].startswith("-100.0")
+    pairs = {(r[1], r[2]): r for r in table_rows(section(text, "Paired"), "b_h3")}
+    assert pairs[("fbe", "all")][3] == "2" and pairs[("fbe", "all")][4].startswith("50.0")
+    with pytest.raises(SystemExit):
+        main([str(long_dir), "--reference", "nope"])
+    with pytest.raises(SystemExit):
+        main([str(long_dir), "--with", str(main_dir)])        # not a run directory
+    with pytest.raises(ValueError, match="nope"):
+        write_eval_report(long_dir, reference="nope")
