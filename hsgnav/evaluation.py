@@ -347,7 +347,10 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     summary = write_results(run_dir, spec.name, results)
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
-         "max_steps": max_steps, "wall_s": round(wall_s, 1)},
+         "max_steps": max_steps, "wall_s": round(wall_s, 1),
+         # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
+         # wall times add up across invocations
+         "episodes_wall_s": round(sum(r.wall_s for r in results), 1)},
         indent=1, sort_keys=True) + "\n", encoding="utf-8")
     (run_dir / "episodes.partial.jsonl").unlink(missing_ok=True)
     if pictures:

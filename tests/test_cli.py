@@ -114,3 +114,5 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
     assert json.dumps(rows[0], sort_keys=True) + "\n" == first   # kept as it was
     assert all(r["metrics"]["success"] for r in rows)
+    meta = json.loads((run_dir / "run.json").read_text())
+    assert meta["episodes_wall_s"] == pytest.approx(sum(r["wall_s"] for r in rows), abs=0.1)
