@@ -90,6 +90,8 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     assert len(first) == 2 and first == second
     assert sum(m["steps"] for m in first) > 40        # they did explore
     assert json.loads((out / "a" / "run.json").read_text())["agent"] == "hsg"
+    log = (out / "logs" / "a" / "w0" / "planner.log").read_text()
+    assert "choices {'visit_" in log        # the hsg choices of each episode, by kind
     report = (out / "report.md").read_text()
     assert "| a " in report and "| b " in report
     assert (out / "table1.png").is_file()

@@ -58,7 +58,7 @@ def test_the_agent_heads_for_the_room_the_prior_favours():
     fbe = FrontierAgent("armchair", FbeSettings(initial_spin_steps=0))
     fbe.act(state)
     assert fbe.m.frontier_id == 1    # the nearest frontier, in the bedroom
-    assert agent.decisions == 1
+    assert agent.decisions == 1 and agent.choice_counts == {kind: 1}
 
 
 def test_the_same_seed_gives_the_same_choice():
@@ -86,6 +86,7 @@ def test_greedy_semantic_takes_the_frontier_of_the_highest_prior_not_the_nearest
     best = max(values.values())
     assert values[greedy.m.frontier_id] >= best - greedy.gs.tie_margin
     assert greedy.m.frontier_id in (2, 3)
+    assert greedy.choice_counts == {"visit_frontier": 1}
 
 
 def test_greedy_semantic_without_priors_is_the_nearest_frontier():

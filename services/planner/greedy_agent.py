@@ -51,5 +51,6 @@ class GreedySemanticAgent(HsgAgent):
         self.choice = ("visit_frontier", str(best[2].id))
         self._decided_step = state.step
         self.decisions += 1
+        self.choice_counts["visit_frontier"] += 1
         self._chosen = {best[2].id}
         return [best[2]]

@@ -28,6 +28,7 @@ Without a graph yet (the first steps), it explores like the frontier agent.
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 from dataclasses import dataclass, field
@@ -78,6 +79,7 @@ class HsgAgent(FrontierAgent):
         self._chosen: set[int] = set()
         self._decided_step = -math.inf
         self.decisions = 0
+        self.choice_counts: collections.Counter[str] = collections.Counter()  # by kind
 
     def set_graph(self, view: GraphView) -> None:
         self.view = view
@@ -131,6 +133,7 @@ class HsgAgent(FrontierAgent):
         self.choice = (kind, node)
         self._decided_step = state.step
         self.decisions += 1
+        self.choice_counts[kind] += 1
         if kind == "visit_unexplored":
             chosen = outside
         elif kind == "visit_region":

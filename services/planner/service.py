@@ -147,8 +147,10 @@ class PlannerService(Service[PlannerConfig]):
     async def _on_input(self, message: Observation | MapUpdate) -> None:
         if message.done:
             if message.episode_uid == self._episode_uid and self._reasons:
-                log.info("episode %s: %d steps; decisions %s", message.episode_uid,
-                         message.step, dict(self._reasons.most_common()))
+                choices = (f"; choices {dict(self._fbe.choice_counts.most_common())}"
+                           if isinstance(self._fbe, HsgAgent) else "")
+                log.info("episode %s: %d steps; decisions %s%s", message.episode_uid,
+                         message.step, dict(self._reasons.most_common()), choices)
                 self._reasons.clear()
             return
         new = self._is_new_step(message.episode_uid, message.step)
