@@ -6,16 +6,24 @@ For each run (``OUT/NAME`` with ``episodes.jsonl``): the median wall time per st
 that of the episodes that used the whole step budget (min, median, max). For each pair of
 runs, on their common episodes: how many succeed in both, only in the first, only in the
 second, and whether every metric but the episode uid is identical (the determinism check
-of two runs of one configuration).
+of two runs of one configuration). For the graph agents, the choices of their planners'
+logs (``OUT/logs/NAME/w*/planner.log``, one INFO line per episode): how many of them were
+visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode.
 """
 
 from __future__ import annotations
 
 import argparse
+import ast
+import collections
 import itertools
 import json
+import re
 import statistics
 from pathlib import Path
+
+CHOICE_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions \{.*?\}; choices (\{.*\})")
+KINDS = ("visit_unexplored", "visit_region", "visit_zone", "visit_frontier")
 
 
 def load(run_dir: Path) -> dict[str, dict]:
@@ -58,6 +66,27 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
     return f"| {a} | {b} | {len(common)} | {both} | {only_a} | {only_b} | {identical} |"
 
 
+def choices(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
+    """Episode id -> its choices by kind, from the run's planner logs (the last line of an
+    episode counts: a resumed run may have run it before)."""
+    out: dict[str, collections.Counter] = {}
+    for log in sorted((run_dir.parent / "logs" / run_dir.name).glob("w*/planner.log")):
+        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+            m = CHOICE_LINE.search(line)
+            if m and m.group(1) in episode_ids:
+                out[m.group(1)] = collections.Counter(ast.literal_eval(m.group(2)))
+    return out
+
+
+def choice_line(name: str, per_episode: dict[str, collections.Counter]) -> str:
+    total = sum(per_episode.values(), collections.Counter())
+    n = sum(total.values())
+    cells = [f"{100 * total[k] / n:.0f} %" if n else "-" for k in KINDS]
+    # episodes in which the choice was ever something other than visit(r_u)
+    other = sum(any(k != "visit_unexplored" for k in c) for c in per_episode.values())
+    return f"| {name} | {len(per_episode)} | {n} | {' | '.join(cells)} | {other} |"
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
@@ -74,6 +103,16 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---:|---:|---:|---:|---:|")
         for (a, ra), (b, rb) in itertools.combinations(runs.items(), 2):
             print(pair_line(a, ra, b, rb))
+    picked = {name: choices(d, set(runs[name])) for name, d in zip(runs, args.runs,
+                                                                   strict=True)}
+    if any(picked.values()):
+        print()
+        print("| run | episodes logged | choices | " + " | ".join(KINDS)
+              + " | episodes with a choice other than visit_unexplored |")
+        print("|---|---:|---:|" + "---:|" * len(KINDS) + "---:|")
+        for name, per_episode in picked.items():
+            if per_episode:
+                print(choice_line(name, per_episode))
 
 
 if __name__ == "__main__":

@@ -28,3 +28,24 @@ def test_pairs_count_shared_and_own_successes_and_identical_episodes(tmp_path, c
     # makes fbe's e0 walk twice as far); e3 is in b only.
     assert "| a | b | 3 | 1 | 1 | 0 | 1 |" in out
     assert out.splitlines()[2].startswith("| a | 3 |")
+
+
+def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
+    write_run(tmp_path, "a", "hsg", {}, {"e0": "success", "e1": "success", "e2": "never"})
+    logs = tmp_path / "logs" / "a" / "w0"
+    logs.mkdir(parents=True)
+    head = "2026-12-14 00:05:08,968 INFO services.planner.service: episode"
+    (logs / "planner.log").write_text(
+        f"{head} e0.1: 27 steps; decisions {{'approach': 14}}\n"          # no choice made
+        f"{head} e1.2: 90 steps; decisions {{'explore': 70}}; choices "
+        "{'visit_region': 1}\n"                                           # an earlier run
+        f"{head} e1.5: 80 steps; decisions {{'explore': 60}}; choices "
+        "{'visit_unexplored': 3, 'visit_zone': 1}\n"
+        f"{head} e2.3: 500 steps; decisions {{'explore': 480}}; choices "
+        "{'visit_unexplored': 4}\n"
+        f"{head} e9.4: 500 steps; decisions {{'explore': 480}}; choices "
+        "{'visit_zone': 4}\n")                                            # not in the run
+    load_script().main([str(tmp_path / "a")])
+    out = capsys.readouterr().out
+    # e1 (last line) and e2: 8 choices, 7 visit_unexplored, 1 visit_zone; e1 chose a zone
+    assert "| a | 2 | 8 | 88 % | 0 % | 12 % | 0 % | 1 |" in out
