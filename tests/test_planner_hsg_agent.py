@@ -123,3 +123,53 @@ def test_unexplored_prior_keeps_the_frontiers_of_the_best_zone_prior():
     values = {f.id: agent.frontier_value(agent.view, f) for f in state.frontiers}
     assert best and all(values[f.id] >= max(values.values()) - 0.02 for f in best)
     assert 1 not in {f.id for f in best}          # the bedroom's frontier scores lowest
+
+
+def _field(state, far_right_m: float):
+    """A distance field from the agent: 0 left of x = 5 m (the bedroom), ``far_right_m``
+    right of it (the living room), as if the way round were that long."""
+    import numpy as np
+
+    xs, ys = np.broadcast_arrays(*state.grid.cell_centres())
+    return np.where(xs < 5.0, 0.0, far_right_m)
+
+
+def test_unexplored_lookahead_weighs_the_zone_prior_against_the_way_there():
+    agent, state = setup("armchair", pose_x=4.0)
+    frontiers = list(state.frontiers)
+    # Everything as near: the living room's frontiers, where armchairs are.
+    chosen = agent._lookahead(state, agent.view, frontiers, _field(state, 0.0))
+    assert {f.id for f in chosen} <= {2, 3}
+    # The living room 100 m away (λ·c = 10 = R_succ): the bedroom's frontier first, which
+    # is also on the way (the groups are 1.5 m apart).
+    chosen = agent._lookahead(state, agent.view, frontiers, _field(state, 100.0))
+    assert [f.id for f in chosen] == [1]
+    # The same seed, the same choice.
+    again = agent._lookahead(state, agent.view, frontiers, _field(state, 100.0))
+    assert [f.id for f in again] == [1]
+
+
+def test_unexplored_lookahead_skips_zones_with_little_left_to_see():
+    import msgspec
+
+    agent, state = setup("armchair", pose_x=4.0)
+    small = [msgspec.structs.replace(f, info_gain_cells=10) if f.id != 1 else f
+             for f in state.frontiers]      # the living room's frontiers show 10 cells
+    chosen = agent._lookahead(state, agent.view, small, _field(state, 0.0))
+    assert [f.id for f in chosen] == [1]
+    no_evidence = HsgAgent("armchair", HsgAgentSettings(
+        fbe=FbeSettings(initial_spin_steps=0), evidence=False))
+    no_evidence.set_graph(agent.view)
+    no_evidence.priors = dict(agent.priors)
+    chosen = no_evidence._lookahead(state, agent.view, small, _field(state, 0.0))
+    assert {f.id for f in chosen} <= {2, 3}
+
+
+def test_unexplored_lookahead_runs_through_act():
+    agent = HsgAgent("armchair", HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0),
+                                                  unexplored="lookahead"))
+    first, state = setup("armchair", pose_x=4.0)
+    agent.set_graph(first.view)
+    agent.priors = dict(first.priors)
+    decision = agent.act(state)
+    assert decision.reason == "explore" and agent.m.frontier_id in {1, 2, 3}

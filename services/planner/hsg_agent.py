@@ -36,7 +36,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hsgnav.contracts.messages import Frontier
-from services.planner.belief import FALLBACK_PRIOR, UNEXPLORED, belief, ig_threshold
+from services.planner.belief import (
+    FALLBACK_PRIOR,
+    UNEXPLORED,
+    belief,
+    exploration_evidence,
+    ig_threshold,
+)
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
 from services.planner.hsg_sim import GraphSim, add_virtual_node
@@ -61,7 +67,9 @@ class HsgAgentSettings:
     # visit(r_u): "prior" = the tour of the frontiers of the highest prior (of the zone
     # each lies in, within unexplored_margin of the best), as greedy-semantic ranks them;
     # "tour" = the tour of every frontier, Alg. 1's global frontier tour (docs/BENCHMARKS.md
-    # has both on the 240-episode set: prior 85.8 % / 0.440, tour 83.3 % / 0.422)
+    # has both on the 240-episode set: prior 85.8 % / 0.440, tour 83.3 % / 0.422);
+    # "lookahead" = POUCT once more, over the frontiers grouped by the zone they border
+    # (:meth:`HsgAgent._lookahead`; experimental, see docs/BENCHMARKS.md)
     unexplored: str = "prior"
     unexplored_margin: float = 0.02
     nearby_m: float = 2.0            # a frontier outside every zone takes a zone this close
@@ -127,6 +135,8 @@ class HsgAgent(FrontierAgent):
         kind, node = hierarchical_select(level, zone_level)
         if kind == "visit_unexplored" and self.hs.unexplored == "prior":
             outside = self._most_promising(state, view, candidates, from_agent)
+        elif kind == "visit_unexplored" and self.hs.unexplored == "lookahead":
+            outside = self._lookahead(state, view, candidates, from_agent)
         log.debug("step %d: %s %s (region belief %s; %d frontiers)", state.step, kind, node,
                   {a: round(b, 3) for a, b in zip(level.planner.sim.actions, level.belief,
                                                   strict=True)}, len(candidates))
@@ -177,6 +187,54 @@ class HsgAgent(FrontierAgent):
             return list(candidates)
         top = max(v for v, _ in scored)
         return [f for v, f in scored if v >= top - self.hs.unexplored_margin]
+
+    def _lookahead(self, state: MapState, view: GraphView, candidates: list[Frontier],
+                   from_agent: np.ndarray) -> list[Frontier]:
+        """visit(r_u) decided like a level of Alg. 1, one level down: the reachable
+        frontiers grouped by the zone they border (``frontier_value``'s zone; a frontier
+        near no zone is a group of its own), each group's belief Norm(p · e) with p the
+        zone's prior and e Eq. 6 over the group's frontiers, and POUCT on the HSG
+        simulator with the geodesic distance from the agent to a group's nearest
+        viewpoint and the straight-line distance between the groups' nearest viewpoints.
+        The same H, γ, R_succ, λ and simulation count as the graph levels. Unlike
+        ``prior`` it weighs a zone's prior against the way there and against how much is
+        left to see beyond its frontiers."""
+        groups: dict[str, list[Frontier]] = {}
+        reach: dict[int, float] = {}
+        for f in candidates:
+            d = self._at(state, from_agent, f.viewpoint_xy_m)
+            if math.isfinite(d):
+                reach[f.id] = d
+                zone = view.zone_at(f.centroid_xy_m) or self._nearby_zone(view, f)
+                groups.setdefault(zone or f"frontier:{f.id}", []).append(f)
+        if len(groups) <= 1:
+            return [f for g in groups.values() for f in g] or list(candidates)
+        ids = sorted(groups)
+        tau_g = ig_threshold(self.target)
+        p = [self.frontier_value(view, groups[g][0]) for g in ids]
+        e = [exploration_evidence([float(f.info_gain_cells) for f in groups[g]], tau_g)
+             if self.hs.evidence else 1.0 for g in ids]
+        b = [pi * ei for pi, ei in zip(p, e, strict=True)]
+        if sum(b) <= 0:
+            b = p if sum(p) > 0 else [1.0] * len(ids)
+        n = len(ids) + 1
+        cost = np.zeros((n, n))
+        for j, g in enumerate(ids, start=1):
+            cost[0, j] = cost[j, 0] = min(reach[f.id] for f in groups[g])
+            for k in range(j + 1, n):
+                cost[j, k] = cost[k, j] = min(
+                    math.dist(f.viewpoint_xy_m, h.viewpoint_xy_m)
+                    for f in groups[g] for h in groups[ids[k - 1]])
+        sim = GraphSim([AGENT, *ids], cost, agent=AGENT, actions=ids,
+                       r_succ=self.hs.r_succ, lam=self.hs.lam)
+        planner = POUCT(sim, horizon=self.hs.horizon, gamma=self.hs.gamma,
+                        num_sims=self.hs.num_sims,
+                        seed=self.hs.seed + 7919 * state.step + 2)
+        best = planner.plan(b).action
+        log.debug("step %d: visit(r_u) lookahead chose %s of %d groups (belief %s)",
+                  state.step, best, len(ids),
+                  {g: round(x / sum(b), 3) for g, x in zip(ids, b, strict=True)})
+        return groups[best]
 
     def _level(self, state: MapState, view: GraphView, ids: list[str],
                grouped: dict[str, list[Frontier]], outside: list[Frontier],

@@ -67,6 +67,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     lam: float = 0.1                   # ... and the cost per metre travelled (lambda)
     redecide_every: int = 10           # steps between decisions of the hsg agent
     unexplored: str = "prior"          # visit(r_u): "prior" (best zone priors) | "tour" (all)
+    #                                    | "lookahead" (POUCT over frontier groups)
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
@@ -78,8 +79,9 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
         if self.horizon < 0 or self.levels not in (1, 2) or self.num_sims < 1:
             raise ValueError("horizon >= 0, levels 1 or 2 and num_sims >= 1 are required, "
                              f"got {self.horizon}, {self.levels}, {self.num_sims}")
-        if self.unexplored not in ("prior", "tour"):
-            raise ValueError(f"unexplored: must be prior or tour, got '{self.unexplored}'")
+        if self.unexplored not in ("prior", "tour", "lookahead"):
+            raise ValueError("unexplored: must be prior, tour or lookahead, got "
+                             f"'{self.unexplored}'")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
             raise ValueError("0 < gamma <= 1, lam >= 0 and redecide_every >= 1 are required, "
                              f"got {self.gamma}, {self.lam}, {self.redecide_every}")
