@@ -173,3 +173,19 @@ def test_unexplored_lookahead_runs_through_act():
     agent.priors = dict(first.priors)
     decision = agent.act(state)
     assert decision.reason == "explore" and agent.m.frontier_id in {1, 2, 3}
+
+
+def test_frontiers_out_of_reach_do_not_draw_the_choice(monkeypatch):
+    """Seen on the 240-episode set: the region of the best prior had only frontiers the
+    agent could not reach; it kept being chosen and the agent turned in place for 259
+    steps. Now only reachable frontiers are grouped, weighed and chosen."""
+    import numpy as np
+
+    agent, state = setup("armchair", pose_x=4.0)
+    frontiers = list(state.frontiers)
+    living_room_cut_off = _field(state, np.inf)   # frontiers 2 and 3 out of reach
+    chosen = agent._choose(state, frontiers, living_room_cut_off)
+    assert [f.id for f in chosen] == [1]
+    monkeypatch.setattr(HsgAgent, "_from_agent", lambda self, state: living_room_cut_off)
+    agent._chosen, agent._decided_step = {2, 3}, state.step   # a choice kept from before
+    assert agent._nearest(state, frontiers).id == 1            # chosen again, not None

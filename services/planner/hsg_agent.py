@@ -109,6 +109,10 @@ class HsgAgent(FrontierAgent):
         if due or not chosen:
             chosen = self._choose(state, candidates, from_agent)
         best = self._first_of_tour(state, chosen or candidates, from_agent)
+        if best is None and chosen:
+            # The kept choice's frontiers went out of reach as the map grew: choose again.
+            chosen = self._choose(state, candidates, from_agent)
+            best = self._first_of_tour(state, chosen or candidates, from_agent)
         if best is not None:
             self.m.frontier_id = best.id
         return best
@@ -117,6 +121,15 @@ class HsgAgent(FrontierAgent):
                 from_agent: np.ndarray) -> list[Frontier]:
         view = self.view
         assert view is not None
+        # Only the frontiers the agent can reach on M_t count. A node whose frontiers are
+        # all out of reach (behind a false obstacle, at the map's edge) would otherwise keep
+        # its evidence and its belief, be chosen every time, and leave the agent waiting
+        # with nothing to walk to (seen on the 240-episode set: 259 steps of turning in
+        # place in house_0009_ep005).
+        candidates = [f for f in candidates
+                      if math.isfinite(self._at(state, from_agent, f.viewpoint_xy_m))]
+        if not candidates:
+            return []
         by_region, _ = view.frontiers_by_node(candidates, "region")
         outside = list(candidates)    # r_u: the global frontier tour (module docstring)
         level = self._level(state, view, [n.id for n in view.layer("region")], by_region,
