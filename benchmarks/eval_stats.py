@@ -8,7 +8,9 @@ runs, on their common episodes: how many succeed in both, only in the first, onl
 second, and whether every metric but the episode uid is identical (the determinism check
 of two runs of one configuration). For the graph agents, the choices of their planners'
 logs (``OUT/logs/NAME/w*/planner.log``, one INFO line per episode): how many of them were
-visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode.
+visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode; and
+every run's successes and mean SPL on the episodes where that agent chose a region or a zone
+at least once, and on the others (where does the graph's lookahead act, and does it help).
 """
 
 from __future__ import annotations
@@ -87,6 +89,16 @@ def choice_line(name: str, per_episode: dict[str, collections.Counter]) -> str:
     return f"| {name} | {len(per_episode)} | {n} | {' | '.join(cells)} | {other} |"
 
 
+def split_line(name: str, label: str, ids: set[str], runs: dict[str, dict]) -> str:
+    cells = []
+    for rows in runs.values():
+        common = [e for e in ids if e in rows]
+        spl = statistics.mean(rows[e]["metrics"]["spl"] for e in common) if common else None
+        cells += [f"{sum(rows[e]['metrics']['success'] for e in common)}/{len(common)}",
+                  "-" if spl is None else f"{spl:.3f}"]
+    return f"| {name} | {label} | {len(ids)} | {' | '.join(cells)} |"
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
@@ -113,6 +125,19 @@ def main(argv: list[str] | None = None) -> None:
         for name, per_episode in picked.items():
             if per_episode:
                 print(choice_line(name, per_episode))
+        print()
+        print("| choices of | subset | episodes | "
+              + " | ".join(f"{n} successes | {n} SPL" for n in runs) + " |")
+        print("|---|---|---:|" + "---:|---:|" * len(runs))
+        for name, per_episode in picked.items():
+            if not any(k in ("visit_region", "visit_zone") for c in per_episode.values()
+                       for k in c):
+                continue
+            node = {e for e, c in per_episode.items()
+                    if c.get("visit_region") or c.get("visit_zone")}
+            for label, ids in (("chose a region or zone", node),
+                               ("only visit_unexplored", set(per_episode) - node)):
+                print(split_line(name, label, ids, runs))
 
 
 if __name__ == "__main__":

@@ -49,3 +49,5 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
     out = capsys.readouterr().out
     # e1 (last line) and e2: 8 choices, 7 visit_unexplored, 1 visit_zone; e1 chose a zone
     assert "| a | 2 | 8 | 88 % | 0 % | 12 % | 0 % | 1 |" in out
+    assert "| a | chose a region or zone | 1 | 1/1 | 1.000 |" in out         # e1
+    assert "| a | only visit_unexplored | 1 | 0/1 | 0.000 |" in out          # e2
