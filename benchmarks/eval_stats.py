@@ -8,7 +8,9 @@ runs, on their common episodes: how many succeed in both, only in the first, onl
 second, and whether every metric but the episode uid is identical (the determinism check
 of two runs of one configuration). For the graph agents, the choices of their planners'
 logs (``OUT/logs/NAME/w*/planner.log``, one INFO line per episode): how many of them were
-visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode; and
+visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode; the
+``wait`` decisions of every agent (turning in place because no frontier can be walked to);
+and
 every run's successes and mean SPL on the episodes where that agent chose a region or a zone
 at least once, and on the others (where does the graph's lookahead act, and does it help).
 """
@@ -25,6 +27,7 @@ import statistics
 from pathlib import Path
 
 CHOICE_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions \{.*?\}; choices (\{.*\})")
+LONG_WAIT = 50    # an episode that turned in place this often (no frontier to walk to)
 KINDS = ("visit_unexplored", "visit_region", "visit_zone", "visit_frontier")
 
 
@@ -66,6 +69,21 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
 
     identical = sum(same(e) for e in common)
     return f"| {a} | {b} | {len(common)} | {both} | {only_a} | {only_b} | {identical} |"
+
+
+DECISION_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions (\{.*?\})")
+
+
+def decisions(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
+    """Episode id -> its planner decision reasons (explore, wait, recover, ...), from the
+    run's planner logs (the last line of an episode counts)."""
+    out: dict[str, collections.Counter] = {}
+    for log in sorted((run_dir.parent / "logs" / run_dir.name).glob("w*/planner.log")):
+        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
+            m = DECISION_LINE.search(line)
+            if m and m.group(1) in episode_ids:
+                out[m.group(1)] = collections.Counter(ast.literal_eval(m.group(2)))
+    return out
 
 
 def choices(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
@@ -115,6 +133,21 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---:|---:|---:|---:|---:|")
         for (a, ra), (b, rb) in itertools.combinations(runs.items(), 2):
             print(pair_line(a, ra, b, rb))
+    reasons = {name: decisions(d, set(runs[name])) for name, d in zip(runs, args.runs,
+                                                                      strict=True)}
+    if any(reasons.values()):
+        print()
+        print(f"| run | episodes logged | steps | wait steps | episodes with >= {LONG_WAIT} "
+              "wait steps | their successes | recover steps |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for name, per_episode in reasons.items():
+            if per_episode:
+                long_waits = [e for e, c in per_episode.items() if c["wait"] >= LONG_WAIT]
+                steps = sum(sum(c.values()) for c in per_episode.values())
+                print(f"| {name} | {len(per_episode)} | {steps} | "
+                      f"{sum(c['wait'] for c in per_episode.values())} | {len(long_waits)} | "
+                      f"{sum(runs[name][e]['metrics']['success'] for e in long_waits)} | "
+                      f"{sum(c['recover'] for c in per_episode.values())} |")
     picked = {name: choices(d, set(runs[name])) for name, d in zip(runs, args.runs,
                                                                    strict=True)}
     if any(picked.values()):
