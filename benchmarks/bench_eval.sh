@@ -9,7 +9,9 @@
 #       levels 1 = l1h3 are curve points, so 13 runs, not 16; the ablation runs go first,
 #       and --resume (added by hand) continues an interrupted set. The full run doubles as
 #       the determinism check against the main hsg run on the same episodes.
-# Tables and figures: OUT_DIR/{main,long}/report.md (python -m hsgnav.eval_report DIR)
+# Tables and figures: OUT_DIR/{main,long}/report.md (python -m hsgnav.eval_report DIR; the
+# long set's report compares with l2h3 and includes the main table's baselines, cut to the
+# same episodes)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 out="${1:-runs/eval200}"
@@ -34,4 +36,10 @@ if [[ $what == long || $what == all ]]; then
     [[ $l$h == 20 || $l$h == 23 || $l$h == 13 ]] || runs+=(--run "l${l}h${h}=hsg:levels=$l,horizon=$h")
   done; done
   $hsgnav eval "${common[@]}" "${long[@]}" "${runs[@]}" "${@:4}" --out "$out/long"
+  # Table 3 against the full agent, and the baselines of the main table on these episodes
+  extra=()
+  for b in fbe_noisy greedy-semantic_noisy; do
+    [ -f "$out/main/$b/run.json" ] && extra+=(--with "$out/main/$b")
+  done
+  .venv/bin/python -m hsgnav.eval_report "$out/long" --reference l2h3 "${extra[@]}"
 fi
