@@ -42,6 +42,7 @@ from hsgnav.metrics import (
     failure_counts,
     mean_ci95,
     summarize,
+    wilson_ci95,
 )
 from hsgnav.report import format_stat, markdown_table
 
@@ -322,7 +323,7 @@ def _curve_points(group: Sequence[Run]) -> list[dict[str, Any]]:
         long_items = _long(r.metrics)
         points.append({"run": r.name, "H": r.settings.get("horizon"),
                        "L": r.settings.get("levels", "-"), "n": len(long_items),
-                       "SR": mean_ci95(float(m.success) for m in long_items),
+                       "SR": wilson_ci95(float(m.success) for m in long_items),
                        "SPL": mean_ci95(m.spl for m in long_items)})
     points.sort(key=lambda p: (_sort_key(p["L"]), _sort_key(p["H"])))
     return points

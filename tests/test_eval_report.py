@@ -128,6 +128,8 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     curve = {(r[0], r[1]): r for r in table_rows(text, "2") + table_rows(text, "3")}
     assert set(curve) == {("2", "2"), ("2", "4"), ("3", "4")}
     assert curve[("2", "4")][2] == "hsg_b" and curve[("2", "4")][4].startswith("50.0 [")
+    # the same Wilson interval as Table 1's row of hsg_b on d0 > 10 m
+    assert curve[("2", "4")][4] == table_rows(section(report, "Table 1"), "hsg_b")[1][5]
 
     # failure counts: success, wrong_stop, unknown, stuck, seen_not_reached, never_seen
     text = section(report, "Failure categories")
