@@ -74,28 +74,28 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
 DECISION_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions (\{.*?\})")
 
 
-def decisions(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
-    """Episode id -> its planner decision reasons (explore, wait, recover, ...), from the
-    run's planner logs (the last line of an episode counts)."""
+def _logged(run_dir: Path, episode_ids: set[str],
+            pattern: re.Pattern) -> dict[str, collections.Counter]:
+    """Episode id -> the dict that ``pattern``'s second group holds on the episode's line of
+    the run's planner logs (the last line of an episode counts: a resumed run may have run
+    it before)."""
     out: dict[str, collections.Counter] = {}
     for log in sorted((run_dir.parent / "logs" / run_dir.name).glob("w*/planner.log")):
         for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
-            m = DECISION_LINE.search(line)
+            m = pattern.search(line)
             if m and m.group(1) in episode_ids:
                 out[m.group(1)] = collections.Counter(ast.literal_eval(m.group(2)))
     return out
+
+
+def decisions(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
+    """Episode id -> its planner decision reasons (explore, wait, recover, ...)."""
+    return _logged(run_dir, episode_ids, DECISION_LINE)
 
 
 def choices(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
-    """Episode id -> its choices by kind, from the run's planner logs (the last line of an
-    episode counts: a resumed run may have run it before)."""
-    out: dict[str, collections.Counter] = {}
-    for log in sorted((run_dir.parent / "logs" / run_dir.name).glob("w*/planner.log")):
-        for line in log.read_text(encoding="utf-8", errors="replace").splitlines():
-            m = CHOICE_LINE.search(line)
-            if m and m.group(1) in episode_ids:
-                out[m.group(1)] = collections.Counter(ast.literal_eval(m.group(2)))
-    return out
+    """Episode id -> the graph agent's choices by kind."""
+    return _logged(run_dir, episode_ids, CHOICE_LINE)
 
 
 def choice_line(name: str, per_episode: dict[str, collections.Counter]) -> str:
