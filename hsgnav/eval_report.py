@@ -136,8 +136,6 @@ def _long(items: Sequence[EpisodeMetrics]) -> list[EpisodeMetrics]:
     return [m for m in items if m.d0_m > LONG_EPISODE_D0_M]
 
 
-
-
 def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES,
                      seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
     """Mean of per-episode differences and its 95 % percentile interval over
