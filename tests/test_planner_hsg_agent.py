@@ -116,10 +116,7 @@ def test_the_agent_never_stops_while_a_frontier_is_left(monkeypatch):
 
 def test_unexplored_prior_keeps_the_frontiers_of_the_best_zone_prior():
     agent, state = setup("armchair", pose_x=4.0)
-    import numpy as np
-
-    reachable = np.zeros(state.grid.shape)
-    best = agent._most_promising(state, agent.view, list(state.frontiers), reachable)
+    best = agent._most_promising(agent.view, list(state.frontiers))
     values = {f.id: agent.frontier_value(agent.view, f) for f in state.frontiers}
     assert best and all(values[f.id] >= max(values.values()) - 0.02 for f in best)
     assert 1 not in {f.id for f in best}          # the bedroom's frontier scores lowest
@@ -165,14 +162,21 @@ def test_unexplored_lookahead_skips_zones_with_little_left_to_see():
     assert {f.id for f in chosen} <= {2, 3}
 
 
-def test_unexplored_lookahead_runs_through_act():
-    agent = HsgAgent("armchair", HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0),
-                                                  unexplored="lookahead"))
-    first, state = setup("armchair", pose_x=4.0)
+def test_unexplored_lookahead_runs_through_act(monkeypatch):
+    # A toilet: no explored room looks like its room, so visit(r_u) is chosen.
+    agent = HsgAgent("toilet", HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0),
+                                                unexplored="lookahead"))
+    first, state = setup("toilet", pose_x=4.0)
     agent.set_graph(first.view)
     agent.priors = dict(first.priors)
+    picked = []
+    original = HsgAgent._lookahead
+    monkeypatch.setattr(HsgAgent, "_lookahead",
+                        lambda self, *a: picked.append(original(self, *a)) or picked[-1])
     decision = agent.act(state)
     assert decision.reason == "explore" and agent.m.frontier_id in {1, 2, 3}
+    assert agent.choice == ("visit_unexplored", None) and len(picked) == 1
+    assert agent.m.frontier_id in {f.id for f in picked[0]}
 
 
 def test_frontiers_out_of_reach_do_not_draw_the_choice(monkeypatch):

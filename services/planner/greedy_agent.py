@@ -50,7 +50,6 @@ class GreedySemanticAgent(HsgAgent):
                    key=lambda s: (s[1], s[2].id))
         self.choice = ("visit_frontier", str(best[2].id))
         self._decided_step = state.step
-        self.decisions += 1
         self.choice_counts["visit_frontier"] += 1
         self._chosen = {best[2].id}
         return [best[2]]

@@ -86,8 +86,12 @@ class HsgAgent(FrontierAgent):
         self.choice: tuple[str, str | None] | None = None
         self._chosen: set[int] = set()
         self._decided_step = -math.inf
-        self.decisions = 0
         self.choice_counts: collections.Counter[str] = collections.Counter()  # by kind
+
+    @property
+    def decisions(self) -> int:
+        """How many choices this episode made."""
+        return sum(self.choice_counts.values())
 
     def set_graph(self, view: GraphView) -> None:
         self.view = view
@@ -147,7 +151,7 @@ class HsgAgent(FrontierAgent):
 
         kind, node = hierarchical_select(level, zone_level)
         if kind == "visit_unexplored" and self.hs.unexplored == "prior":
-            outside = self._most_promising(state, view, candidates, from_agent)
+            outside = self._most_promising(view, candidates)
         elif kind == "visit_unexplored" and self.hs.unexplored == "lookahead":
             outside = self._lookahead(state, view, candidates, from_agent)
         log.debug("step %d: %s %s (region belief %s; %d frontiers)", state.step, kind, node,
@@ -155,7 +159,6 @@ class HsgAgent(FrontierAgent):
                                                   strict=True)}, len(candidates))
         self.choice = (kind, node)
         self._decided_step = state.step
-        self.decisions += 1
         self.choice_counts[kind] += 1
         if kind == "visit_unexplored":
             chosen = outside
@@ -170,7 +173,7 @@ class HsgAgent(FrontierAgent):
     def frontier_value(self, view: GraphView, frontier: Frontier) -> float:
         """The prior of the zone ``frontier`` lies in (else of the zone within
         ``nearby_m``, else of that zone's region); FALLBACK_PRIOR near no node."""
-        zone = view.zone_at(frontier.centroid_xy_m) or self._nearby_zone(view, frontier)
+        zone = self._frontier_zone(view, frontier)
         if zone is None:
             return FALLBACK_PRIOR
         for node_id in (zone, view.region_of(zone)):
@@ -180,6 +183,10 @@ class HsgAgent(FrontierAgent):
                     return float(prior)
         return FALLBACK_PRIOR
 
+    def _frontier_zone(self, view: GraphView, frontier: Frontier) -> str | None:
+        """The zone ``frontier`` lies in, else the nearest within ``nearby_m``."""
+        return view.zone_at(frontier.centroid_xy_m) or self._nearby_zone(view, frontier)
+
     def _nearby_zone(self, view: GraphView, frontier: Frontier) -> str | None:
         best, best_d = None, self.hs.nearby_m
         for zone in view.layer("zone"):
@@ -188,16 +195,13 @@ class HsgAgent(FrontierAgent):
                 best, best_d = zone.id, d
         return best
 
-    def _most_promising(self, state: MapState, view: GraphView, candidates: list[Frontier],
-                        from_agent: np.ndarray) -> list[Frontier]:
-        """The reachable frontiers whose value is within ``unexplored_margin`` of the best:
-        where unexplored space is entered from the zones that look most like the target's
+    def _most_promising(self, view: GraphView, candidates: list[Frontier]) -> list[Frontier]:
+        """The frontiers whose value is within ``unexplored_margin`` of the best: where
+        unexplored space is entered from the zones that look most like the target's
         surroundings (r_u's prior is high exactly when no explored region scores well, and
-        then the zones still order the frontiers)."""
-        scored = [(self.frontier_value(view, f), f) for f in candidates
-                  if math.isfinite(self._at(state, from_agent, f.viewpoint_xy_m))]
-        if not scored:
-            return list(candidates)
+        then the zones still order the frontiers). ``candidates``: the reachable frontiers,
+        not empty (:meth:`_choose` keeps only those)."""
+        scored = [(self.frontier_value(view, f), f) for f in candidates]
         top = max(v for v, _ in scored)
         return [f for v, f in scored if v >= top - self.hs.unexplored_margin]
 
@@ -213,15 +217,12 @@ class HsgAgent(FrontierAgent):
         ``prior`` it weighs a zone's prior against the way there and against how much is
         left to see beyond its frontiers."""
         groups: dict[str, list[Frontier]] = {}
-        reach: dict[int, float] = {}
-        for f in candidates:
-            d = self._at(state, from_agent, f.viewpoint_xy_m)
-            if math.isfinite(d):
-                reach[f.id] = d
-                zone = view.zone_at(f.centroid_xy_m) or self._nearby_zone(view, f)
-                groups.setdefault(zone or f"frontier:{f.id}", []).append(f)
+        for f in candidates:     # reachable ones (:meth:`_choose` keeps only those)
+            zone = self._frontier_zone(view, f)
+            groups.setdefault(zone or f"frontier:{f.id}", []).append(f)
         if len(groups) <= 1:
-            return [f for g in groups.values() for f in g] or list(candidates)
+            return list(candidates)
+        reach = {f.id: self._at(state, from_agent, f.viewpoint_xy_m) for f in candidates}
         ids = sorted(groups)
         tau_g = ig_threshold(self.target)
         p = [self.frontier_value(view, groups[g][0]) for g in ids]
