@@ -148,6 +148,11 @@ def main(argv: list[str] | None = None) -> None:
                       f"{sum(c['wait'] for c in per_episode.values())} | {len(long_waits)} | "
                       f"{sum(runs[name][e]['metrics']['success'] for e in long_waits)} | "
                       f"{sum(c['recover'] for c in per_episode.values())} |")
+        for name, per_episode in reasons.items():
+            waits = sorted((e, c["wait"]) for e, c in per_episode.items()
+                           if c["wait"] >= LONG_WAIT)
+            if waits:
+                print(f"\n{name}, wait steps: " + ", ".join(f"{e} {n}" for e, n in waits))
     picked = {name: choices(d, set(runs[name])) for name, d in zip(runs, args.runs,
                                                                    strict=True)}
     if any(picked.values()):

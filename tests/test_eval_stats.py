@@ -53,3 +53,4 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
     assert "| a | only visit_unexplored | 1 | 0/1 | 0.000 |" in out          # e2
     # decisions of e0, e1 (last line), e2: 14 + 60 + 480 steps, e2 waited 50 (and failed)
     assert "| a | 3 | 554 | 50 | 1 | 0 | 0 |" in out
+    assert "a, wait steps: e2 50" in out
