@@ -11,7 +11,7 @@ from hsgnav.contracts import messages as m
 from hsgnav.nav.occupancy import FREE, OCCUPIED
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.map_state import MapState
-from tests.test_hsg_service import update
+from tests.test_hsg_service import two_rooms, update
 
 CELL = 0.05
 
@@ -59,3 +59,37 @@ def test_a_viewpoint_against_a_wall_gets_the_wide_goal():
     against_wall = (4.93, 1.0)                        # the wall at x = 5 m, inflated
     assert not agent._viewpoint_mask(state, against_wall).any()
     assert agent._viewpoint_mask(state, against_wall, wide=True).any()
+
+
+def _frontier(fid: int, xy: tuple[float, float]) -> m.Frontier:
+    return m.Frontier(id=fid, centroid_xy_m=xy, viewpoint_xy_m=xy, size_cells=20,
+                      info_gain_cells=500)
+
+
+def test_a_frontier_judged_unreachable_gets_another_chance_beside_unreachable_ones():
+    """house_0010_ep000's 300 steps of `wait`: a frontier went out of reach and was marked
+    unreachable; another one was never reachable and so never marked; with a candidate
+    left, the retry never came, and the first one, reachable again, was passed over."""
+    rooms = two_rooms()
+    ys, xs = np.mgrid[0:100, 0:200]
+    ring = np.abs(np.hypot((xs + 0.5) * CELL - 1.0, (ys + 0.5) * CELL - 1.0) - 0.45) < 0.04
+    rooms[ring] = OCCUPIED                                  # a sealed pocket round (1, 1)
+    closed = rooms.copy()
+    closed[40:60, 99:101] = OCCUPIED                        # the door, shut
+    east, pocket = _frontier(1, (7.0, 2.5)), _frontier(2, (1.0, 1.0))
+
+    def at(step: int, grid: np.ndarray) -> MapState:
+        msg = msgspec.structs.replace(update("e", step, []),
+                                      occupancy=m.CompressedArray.from_numpy(grid),
+                                      frontiers=[east, pocket])
+        state = MapState("e", agent_radius_m=0.18)
+        state.apply(msg)
+        return state
+
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0, retry_every_steps=50))
+    assert agent.act(at(20, rooms)).reason == "explore"     # towards the east frontier
+    assert agent.act(at(21, closed)).reason == "wait"       # neither can be reached now
+    assert agent.m.unreachable == {1, 2}
+    assert agent.act(at(40, rooms)).reason == "wait"        # the verdicts stand 50 steps
+    decision = agent.act(at(80, rooms))
+    assert (decision.reason, agent.m.frontier_id) == ("explore", 1)

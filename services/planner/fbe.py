@@ -70,6 +70,8 @@ class FrontierAgent:
         self.target = target_category
         self.s = settings or FbeSettings()
         self.m = _Memory()
+        self._field: np.ndarray | None = None     # _from_agent's last field and its key
+        self._field_key: tuple | None = None
 
     # --- targets ---------------------------------------------------------------------
     def target_objects(self, state: MapState) -> list[ObjectInstance]:
@@ -233,8 +235,14 @@ class FrontierAgent:
         candidates = self._candidates(state)
         retry_due = (self.m.last_retry_step == 0
                      or state.step - self.m.last_retry_step >= self.s.retry_every_steps)
-        if not candidates and retry_due and (self.m.looked_at or self.m.unreachable):
+        if (retry_due and (self.m.looked_at or self.m.unreachable)
+                and not self._reaches_any(state, candidates)):
             # The map has changed since those verdicts: give every frontier another chance.
+            # "No candidate left" is not enough: candidates the agent cannot reach never
+            # get a verdict (the choice skips them), and a frontier judged unreachable that
+            # has since become reachable would be passed over for good while the agent
+            # turns in place (house_0010_ep000: 300 steps of `wait` with a frontier 1.8 m
+            # away on the inflated grid).
             self.m.looked_at.clear()
             self.m.unreachable.clear()
             self.m.wide_goal.clear()
@@ -251,13 +259,20 @@ class FrontierAgent:
         return [f for f in state.frontiers if f.viewpoint_xy_m is not None
                 and f.id not in self.m.looked_at and f.id not in self.m.unreachable]
 
+    def _reaches_any(self, state: MapState, frontiers: list) -> bool:
+        """Whether the agent can reach the viewpoint of any of ``frontiers`` on M_t."""
+        if not frontiers:
+            return False
+        from_agent = self._from_agent(state)
+        return any(math.isfinite(self._at(state, from_agent, f.viewpoint_xy_m))
+                   for f in frontiers)
+
     def _nearest(self, state: MapState, candidates: list):
         # Yamauchi: the nearest frontier by geodesic distance from the agent.
         from_agent = self._from_agent(state)
         best, best_d = None, math.inf
         for f in candidates:
-            r, c = state.grid.world_to_cell(*f.viewpoint_xy_m)
-            d = from_agent[r, c] if state.grid.in_bounds(r, c) else math.inf
+            d = self._at(state, from_agent, f.viewpoint_xy_m)
             if d < best_d:
                 best, best_d = f, d
         if best is None:
@@ -266,12 +281,33 @@ class FrontierAgent:
         return best
 
     def _from_agent(self, state: MapState) -> np.ndarray:
-        """Geodesic distance (m) from the agent on the inflated grid (FMM)."""
+        """Geodesic distance (m) from the agent on the inflated grid (FMM), once per map
+        update and pose."""
+        key = (state.step, id(state.grid), state.pose)
+        if self._field_key == key and self._field is not None:
+            return self._field
         row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
         start = np.zeros(state.grid.shape, dtype=bool)
         if state.grid.in_bounds(row, col):
             start[row, col] = True
-        return distance_field(state.grid, start | self._near_agent(state))
+        self._field = distance_field(state.grid, start | self._near_agent(state))
+        self._field_key = key
+        return self._field
+
+    @staticmethod
+    def _at(state: MapState, field_m: np.ndarray, xy: tuple[float, float]) -> float:
+        """``field_m`` at ``xy``; for a point on a cell the inflated grid blocks (a
+        viewpoint or an anchor next to an obstacle), the nearest finite value within four
+        cells (0.2 m at 5 cm); inf when there is none. Every agent judges reachability by this."""
+        r, c = state.grid.world_to_cell(*xy)
+        if not state.grid.in_bounds(r, c):
+            return math.inf
+        value = float(field_m[r, c])
+        if math.isfinite(value):
+            return value
+        window = field_m[max(r - 4, 0):r + 5, max(c - 4, 0):c + 5]
+        finite = window[np.isfinite(window)]
+        return float(finite.min()) if finite.size else math.inf
 
     def _near_agent(self, state: MapState, radius_m: float = 0.3) -> np.ndarray:
         """Navigable cells near the agent: its own cell may be inside the inflation of an

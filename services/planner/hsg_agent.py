@@ -298,16 +298,3 @@ class HsgAgent(FrontierAgent):
                 cost[j, k] = math.dist(f.viewpoint_xy_m, g.viewpoint_xy_m)
         order = open_tour(cost, seed=self.hs.seed).order
         return points[order[0] - 1] if order else None
-
-    @staticmethod
-    def _at(state: MapState, field_m: np.ndarray, xy: tuple[float, float]) -> float:
-        r, c = state.grid.world_to_cell(*xy)
-        if not state.grid.in_bounds(r, c):
-            return math.inf
-        value = float(field_m[r, c])
-        if math.isfinite(value):
-            return value
-        # An anchor on a cell the inflated grid blocks: the nearest finite value around it.
-        window = field_m[max(r - 4, 0):r + 5, max(c - 4, 0):c + 5]
-        finite = window[np.isfinite(window)]
-        return float(finite.min()) if finite.size else math.inf
