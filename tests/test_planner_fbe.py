@@ -86,10 +86,49 @@ def test_a_frontier_judged_unreachable_gets_another_chance_beside_unreachable_on
         state.apply(msg)
         return state
 
-    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0, retry_every_steps=50))
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0, retry_every_steps=50,
+                                             squeeze_radius_m=0.0))   # the retry alone
     assert agent.act(at(20, rooms)).reason == "explore"     # towards the east frontier
     assert agent.act(at(21, closed)).reason == "wait"       # neither can be reached now
     assert agent.m.unreachable == {1, 2}
     assert agent.act(at(40, rooms)).reason == "wait"        # the verdicts stand 50 steps
     decision = agent.act(at(80, rooms))
     assert (decision.reason, agent.m.frontier_id) == ("explore", 1)
+
+
+def narrow_door(width_m: float, step: int = 20, pose=(4.0, 2.5)) -> MapState:
+    """The two rooms with the door narrowed to ``width_m``; one frontier in the east room."""
+    grid = two_rooms()
+    grid[40:60, 99:101] = OCCUPIED
+    half = round(width_m / CELL / 2)
+    grid[50 - half:50 + half, 99:101] = FREE
+    msg = msgspec.structs.replace(update("e", step, []),
+                                  occupancy=m.CompressedArray.from_numpy(grid),
+                                  frontiers=[_frontier(1, (7.0, 2.5))],
+                                  pose=m.Pose(x_m=pose[0], y_m=pose[1], yaw_rad=0.0))
+    state = MapState("e", agent_radius_m=0.18)
+    state.apply(msg)
+    return state
+
+
+def test_a_passage_the_inflated_map_closes_is_squeezed_through():
+    """A 0.3 m door is closed for a 0.18 m radius (0.36 m) and open for 0.12 m: the agent
+    walks to it on the thinner map instead of turning in place."""
+    state = narrow_door(0.3)
+    assert not math.isfinite(FrontierAgent._at(
+        state, FrontierAgent("bed")._from_agent(state), (7.0, 2.5)))
+    waiting = FrontierAgent("bed", FbeSettings(initial_spin_steps=0, squeeze_radius_m=0.0))
+    assert waiting.act(state).reason == "wait"
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0))
+    decision = agent.act(state)
+    assert (decision.action, decision.reason) == ("move_forward", "squeeze")  # facing east
+    assert agent.act(narrow_door(0.1)).reason == "wait"   # too narrow even for 0.12 m
+
+
+def test_the_retry_forgets_the_collision_points():
+    state = narrow_door(1.0, step=20)
+    state.add_blocked(5.0, 2.5)                            # guessed in the doorway
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0))
+    agent.m.unreachable.add(1)
+    agent.act(state)                                       # a retry is due (none yet)
+    assert not state.blocked_xy and agent.m.last_retry_step == 20

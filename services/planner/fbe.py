@@ -18,6 +18,7 @@ from scipy import ndimage
 
 from hsgnav.contracts.messages import ObjectInstance
 from hsgnav.nav.geodesic import distance_field
+from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import OCCUPIED
 from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
@@ -39,6 +40,7 @@ class FbeSettings:
     retry_every_steps: int = 50        # forget unreachable / looked-at frontiers this often
     escape_after_steps: int = 24       # this long in one place (two turns round): escape
     escape_probe_m: float = 1.0        # how far the escape looks along each heading
+    squeeze_radius_m: float = 0.12     # the last resort's inflation (0: no last resort)
 
 
 @dataclass
@@ -208,7 +210,8 @@ class FrontierAgent:
             self.m.frontier_id = None
             frontier = self._current_frontier(state)
         if self.m.looked_at or self.m.unreachable:
-            return Decision("turn_left", "wait")  # until those frontiers get another chance
+            # until those frontiers get another chance
+            return self._squeeze(state) or Decision("turn_left", "wait")
         remaining = self._candidates(state)
         if remaining:
             # Frontiers remain but the agent's own choice gave none (the hsg agent's chosen
@@ -221,8 +224,40 @@ class FrontierAgent:
                 if action is not None:
                     return Decision(action, "explore")
             self.m.unreachable.update(f.id for f in remaining)
-            return Decision("turn_left", "wait")
+            return self._squeeze(state) or Decision("turn_left", "wait")
         return Decision("stop", "done")
+
+    def _squeeze(self, state: MapState) -> Decision | None:
+        """The last resort before turning in place: the nearest frontier that can be
+        reached with obstacles inflated by ``squeeze_radius_m`` instead of the agent's
+        radius, one step towards it. The mapper's obstacles are thicker than the real ones
+        (depth noise, a cell's width): a 0.5 m passage between a wall and a piece of
+        furniture, which the agent fits through, maps as blocked on the inflated grid, and
+        an agent that walked in cannot plan its way out (the episodes with hundreds of
+        `wait` steps in docs/BENCHMARKS.md). A wrong guess costs collisions, which the
+        collision points then record."""
+        radius = self.s.squeeze_radius_m
+        if not 0.0 < radius < state.agent_radius_m:
+            return None
+        thin = state.thin_grid(radius)
+        frontiers = [f for f in state.frontiers if f.viewpoint_xy_m is not None
+                     and f.id not in self.m.looked_at]
+        if not frontiers:
+            return None
+        row, col = thin.world_to_cell(state.pose.x, state.pose.y)
+        start = self._near_agent(state, grid=thin)
+        if thin.in_bounds(row, col):
+            start[row, col] = True
+        from_agent = distance_field(thin, start)
+        best = min(frontiers, key=lambda f: self._at(state, from_agent, f.viewpoint_xy_m))
+        if not math.isfinite(self._at(state, from_agent, best.viewpoint_xy_m)):
+            return None
+        xs, ys = thin.cell_centres()
+        vx, vy = best.viewpoint_xy_m
+        goal = thin.navigable & ((xs - vx) ** 2 + (ys - vy) ** 2
+                                 <= self.s.viewpoint_wide_m ** 2)
+        plan = FieldFollower(thin, distance_field(thin, goal), self.s.motion).plan(state.pose)
+        return Decision(plan[0], "squeeze") if plan else None
 
     def _viewpoint_mask(self, state: MapState, xy: tuple[float, float],
                         wide: bool = False) -> np.ndarray:
@@ -243,9 +278,12 @@ class FrontierAgent:
             # has since become reachable would be passed over for good while the agent
             # turns in place (house_0010_ep000: 300 steps of `wait` with a frontier 1.8 m
             # away on the inflated grid).
+            # The collision points go too (from the next update): across a narrow passage
+            # they can be what keeps it closed, and a real obstacle is hit again.
             self.m.looked_at.clear()
             self.m.unreachable.clear()
             self.m.wide_goal.clear()
+            state.forget_blocked()
             self.m.last_retry_step = state.step
             candidates = self._candidates(state)
         for f in candidates:
@@ -309,9 +347,12 @@ class FrontierAgent:
         finite = window[np.isfinite(window)]
         return float(finite.min()) if finite.size else math.inf
 
-    def _near_agent(self, state: MapState, radius_m: float = 0.3) -> np.ndarray:
-        """Navigable cells near the agent: its own cell may be inside the inflation of an
-        obstacle the mapper saw more conservatively than the sim's geometry."""
-        xs, ys = state.grid.cell_centres()
+    def _near_agent(self, state: MapState, radius_m: float = 0.3,
+                    grid: NavGrid | None = None) -> np.ndarray:
+        """Navigable cells near the agent (on ``grid``, default the planning grid): its own
+        cell may be inside the inflation of an obstacle the mapper saw more conservatively
+        than the sim's geometry."""
+        grid = grid or state.grid
+        xs, ys = grid.cell_centres()
         near = (xs - state.pose.x) ** 2 + (ys - state.pose.y) ** 2 <= radius_m ** 2
-        return near & state.grid.navigable
+        return near & grid.navigable

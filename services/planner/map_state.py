@@ -30,6 +30,7 @@ class MapState:
     blocked_ttl_steps: int = 100      # a collision point is forgotten after this many steps
     snapshot: MapSnapshot | None = None
     collided: bool = False
+    _thin: tuple[float, NavGrid] | None = field(default=None, repr=False)
 
     @property
     def objects(self) -> dict[int, ObjectInstance]:
@@ -49,15 +50,33 @@ class MapState:
         self.states = states
         self.grid = navgrid_from_occupancy(states, update.origin_xy_m, update.cell_m,
                                            self.agent_radius_m)
-        self._carve_agent()
+        self._carve_agent(self.grid)
+        self._thin = None
 
-    def _carve_agent(self) -> None:
+    def thin_grid(self, radius_m: float) -> NavGrid:
+        """The same map with obstacles inflated by ``radius_m`` (less than the agent's
+        radius) instead: for the planner's last resort when nothing can be reached on
+        :attr:`grid` (``FbeSettings.squeeze_radius_m``). Built once per update."""
+        if self._thin is None or self._thin[0] != radius_m:
+            grid = navgrid_from_occupancy(self.states, self.grid.origin_xy, self.grid.cell_m,
+                                          radius_m)
+            self._carve_agent(grid)
+            self._thin = (radius_m, grid)
+        return self._thin[1]
+
+    def _carve_agent(self, grid: NavGrid) -> None:
         """The agent stands where it is: its own cell is navigable even when the mapper's
         inflated obstacles (a conservative map) say otherwise, so it can always move out."""
-        xs, ys = self.grid.cell_centres()
-        r_m = self.grid.cell_m * 0.75
+        xs, ys = grid.cell_centres()
+        r_m = grid.cell_m * 0.75
         near = (xs - self.pose.x) ** 2 + (ys - self.pose.y) ** 2 <= r_m ** 2
-        self.grid.navigable[near & (self.states != OCCUPIED)] = True
+        grid.navigable[near & (self.states != OCCUPIED)] = True
+
+    def forget_blocked(self) -> None:
+        """Drop every collision point (from the next update on): they are guesses, and
+        across a narrow passage they can close it for good."""
+        self.blocked_xy.clear()
+        self.blocked_step.clear()
 
     def add_blocked(self, x_m: float, y_m: float) -> None:
         """Remember a collision point the depth camera did not show (e.g. a thin leg), for

@@ -57,6 +57,8 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     rpc_timeout_s: float = 10.0
     approach_distance_m: float = 0.7
     min_target_score: float = 1.0
+    squeeze_radius_m: float = 0.12     # the last resort's inflation when nothing can be
+    #                                    reached on the map (fbe.py; 0: none)
     # agent: hsg
     horizon: int = 3                   # H of POUCT (0: the greedy ablation)
     levels: int = 2                    # 1: regions only
@@ -82,6 +84,8 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
         if self.unexplored not in ("prior", "tour", "lookahead"):
             raise ValueError("unexplored: must be prior, tour or lookahead, got "
                              f"'{self.unexplored}'")
+        if self.squeeze_radius_m < 0:
+            raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
             raise ValueError("0 < gamma <= 1, lam >= 0 and redecide_every >= 1 are required, "
                              f"got {self.gamma}, {self.lam}, {self.redecide_every}")
@@ -191,7 +195,8 @@ class PlannerService(Service[PlannerConfig]):
             info = await self.node.request(channel("sim.episode_info"),
                                            EpisodeInfoRequest(episode_uid=uid), timeout)
             fbe = FbeSettings(approach_distance_m=self.config.approach_distance_m,
-                              min_target_score=self.config.min_target_score)
+                              min_target_score=self.config.min_target_score,
+                              squeeze_radius_m=self.config.squeeze_radius_m)
             if self.config.agent in GRAPH_AGENTS:
                 c = self.config
                 agent_class = HsgAgent if c.agent == "hsg" else GreedySemanticAgent
