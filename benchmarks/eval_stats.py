@@ -9,7 +9,8 @@ second, and whether every metric but the episode uid is identical (the determini
 of two runs of one configuration). For the graph agents, the choices of their planners'
 logs (``OUT/logs/NAME/w*/planner.log``, one INFO line per episode): how many of them were
 visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode; the
-``wait`` decisions of every agent (turning in place because no frontier can be walked to);
+``wait`` decisions of every agent (turning in place because no frontier can be walked to)
+and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last resort);
 and
 every run's successes and mean SPL on the episodes where that agent chose a region or a zone
 at least once, and on the others (where does the graph's lookahead act, and does it help).
@@ -138,8 +139,8 @@ def main(argv: list[str] | None = None) -> None:
     if any(reasons.values()):
         print()
         print(f"| run | episodes logged | steps | wait steps | episodes with >= {LONG_WAIT} "
-              "wait steps | their successes | recover steps |")
-        print("|---|---:|---:|---:|---:|---:|---:|")
+              "wait steps | their successes | recover steps | squeeze steps |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|")
         for name, per_episode in reasons.items():
             if per_episode:
                 long_waits = [e for e, c in per_episode.items() if c["wait"] >= LONG_WAIT]
@@ -147,7 +148,8 @@ def main(argv: list[str] | None = None) -> None:
                 print(f"| {name} | {len(per_episode)} | {steps} | "
                       f"{sum(c['wait'] for c in per_episode.values())} | {len(long_waits)} | "
                       f"{sum(runs[name][e]['metrics']['success'] for e in long_waits)} | "
-                      f"{sum(c['recover'] for c in per_episode.values())} |")
+                      f"{sum(c['recover'] for c in per_episode.values())} | "
+                      f"{sum(c['squeeze'] for c in per_episode.values())} |")
         for name, per_episode in reasons.items():
             waits = sorted((e, c["wait"]) for e, c in per_episode.items()
                            if c["wait"] >= LONG_WAIT)

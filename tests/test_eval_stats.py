@@ -41,7 +41,7 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
         "{'visit_region': 1}\n"                                           # an earlier run
         f"{head} e1.5: 80 steps; decisions {{'explore': 60}}; choices "
         "{'visit_unexplored': 3, 'visit_zone': 1}\n"
-        f"{head} e2.3: 500 steps; decisions {{'explore': 430, 'wait': 50}}; choices "
+        f"{head} e2.3: 500 steps; decisions {{'explore': 430, 'wait': 50, 'squeeze': 2}}; choices "
         "{'visit_unexplored': 4}\n"
         f"{head} e9.4: 500 steps; decisions {{'explore': 480}}; choices "
         "{'visit_zone': 4}\n")                                            # not in the run
@@ -51,6 +51,6 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
     assert "| a | 2 | 8 | 88 % | 0 % | 12 % | 0 % | 1 |" in out
     assert "| a | chose a region or zone | 1 | 1/1 | 1.000 |" in out         # e1
     assert "| a | only visit_unexplored | 1 | 0/1 | 0.000 |" in out          # e2
-    # decisions of e0, e1 (last line), e2: 14 + 60 + 480 steps, e2 waited 50 (and failed)
-    assert "| a | 3 | 554 | 50 | 1 | 0 | 0 |" in out
+    # decisions of e0, e1 (last line), e2: 14 + 60 + 482 steps, e2 waited 50 (and failed)
+    assert "| a | 3 | 556 | 50 | 1 | 0 | 0 | 2 |" in out
     assert "a, wait steps: e2 50" in out
