@@ -244,11 +244,7 @@ class FrontierAgent:
                      and f.id not in self.m.looked_at]
         if not frontiers:
             return None
-        row, col = thin.world_to_cell(state.pose.x, state.pose.y)
-        start = self._near_agent(state, grid=thin)
-        if thin.in_bounds(row, col):
-            start[row, col] = True
-        from_agent = distance_field(thin, start)
+        from_agent = self._from_agent(state, thin)
         best = min(frontiers, key=lambda f: self._at(state, from_agent, f.viewpoint_xy_m))
         if not math.isfinite(self._at(state, from_agent, best.viewpoint_xy_m)):
             return None
@@ -318,17 +314,18 @@ class FrontierAgent:
         self.m.frontier_id = best.id
         return best
 
-    def _from_agent(self, state: MapState) -> np.ndarray:
-        """Geodesic distance (m) from the agent on the inflated grid (FMM), once per map
-        update and pose."""
-        key = (state.step, id(state.grid), state.pose)
+    def _from_agent(self, state: MapState, grid: NavGrid | None = None) -> np.ndarray:
+        """Geodesic distance (m) from the agent on ``grid`` (FMM; default the inflated
+        planning grid), computed once per map update, pose and grid."""
+        grid = grid or state.grid
+        key = (state.step, id(grid), state.pose)
         if self._field_key == key and self._field is not None:
             return self._field
-        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
-        start = np.zeros(state.grid.shape, dtype=bool)
-        if state.grid.in_bounds(row, col):
+        row, col = grid.world_to_cell(state.pose.x, state.pose.y)
+        start = np.zeros(grid.shape, dtype=bool)
+        if grid.in_bounds(row, col):
             start[row, col] = True
-        self._field = distance_field(state.grid, start | self._near_agent(state))
+        self._field = distance_field(grid, start | self._near_agent(state, grid=grid))
         self._field_key = key
         return self._field
 
