@@ -132,3 +132,27 @@ def test_the_retry_forgets_the_collision_points():
     agent.m.unreachable.add(1)
     agent.act(state)                                       # a retry is due (none yet)
     assert not state.blocked_xy and agent.m.last_retry_step == 20
+
+
+def test_the_way_in_stays_open_for_the_last_resort():
+    """A nook entered on a line of navigable cells that the map then closes (walls mapped
+    thicker as more depth arrives): its way out is the agent's own path."""
+    def at(step: int, pose: tuple[float, float], door_m: float) -> m.MapUpdate:
+        grid = two_rooms()
+        grid[40:60, 99:101] = OCCUPIED
+        half = round(door_m / CELL / 2)
+        grid[50 - half:50 + half, 99:101] = FREE
+        return msgspec.structs.replace(update("e", step, []),
+                                       occupancy=m.CompressedArray.from_numpy(grid),
+                                       frontiers=[_frontier(1, (2.0, 2.5))],
+                                       pose=m.Pose(x_m=pose[0], y_m=pose[1], yaw_rad=math.pi))
+    state = MapState("e", agent_radius_m=0.18)
+    for k, x in enumerate(np.arange(4.0, 6.01, 0.25)):   # west to east through the door
+        state.apply(at(20 + k, (float(x), 2.5), 1.0))
+    state.apply(at(40, (6.0, 2.5), 0.2))                 # now mapped 0.2 m wide: closed
+    agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0))
+    decision = agent.act(state)                          # facing west, the way back
+    assert (decision.action, decision.reason) == ("move_forward", "squeeze")
+    state.trail_xy = state.trail_xy[-1:]                 # without the path: shut in
+    state.apply(at(41, (6.0, 2.5), 0.2))
+    assert FrontierAgent("bed", FbeSettings(initial_spin_steps=0)).act(state).reason == "wait"

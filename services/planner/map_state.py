@@ -30,6 +30,7 @@ class MapState:
     blocked_ttl_steps: int = 100      # a collision point is forgotten after this many steps
     snapshot: MapSnapshot | None = None
     collided: bool = False
+    trail_xy: list[tuple[float, float]] = field(default_factory=list)  # the agent's path
     _thin: tuple[float, NavGrid] | None = field(default=None, repr=False)
 
     @property
@@ -44,6 +45,8 @@ class MapState:
         self.step = update.step
         self.collided = update.collided
         self.pose = Pose2D(update.pose.x_m, update.pose.y_m, update.pose.yaw_rad)
+        if not self.trail_xy or self.trail_xy[-1] != (self.pose.x, self.pose.y):
+            self.trail_xy.append((self.pose.x, self.pose.y))
         self.frontiers = list(update.frontiers)
         states = update.occupancy.to_numpy().copy()
         self._mark_blocked(states, update.origin_xy_m, update.cell_m)
@@ -55,14 +58,31 @@ class MapState:
 
     def thin_grid(self, radius_m: float) -> NavGrid:
         """The same map with obstacles inflated by ``radius_m`` (less than the agent's
-        radius) instead: for the planner's last resort when nothing can be reached on
-        :attr:`grid` (``FbeSettings.squeeze_radius_m``). Built once per update."""
+        radius) instead, and the agent's own path navigable: for the planner's last resort
+        when nothing can be reached on :attr:`grid` (``FbeSettings.squeeze_radius_m``).
+        Built once per update.
+
+        The path is what the agent has walked, so it can be walked back, whatever the map
+        has made of it since: the mapper's walls thicken as more depth comes in, and a
+        nook the agent entered on a line of navigable cells (between a sofa and a side
+        table) can close behind it (house_0014_ep006: 287 steps of `wait` in such a nook).
+        Cells that are OCCUPIED stay blocked (the collision points among them)."""
         if self._thin is None or self._thin[0] != radius_m:
             grid = navgrid_from_occupancy(self.states, self.grid.origin_xy, self.grid.cell_m,
                                           radius_m)
             self._carve_agent(grid)
+            self._carve_trail(grid)
             self._thin = (radius_m, grid)
         return self._thin[1]
+
+    def _carve_trail(self, grid: NavGrid) -> None:
+        if len(self.trail_xy) < 2:
+            return
+        rows, cols = grid.world_to_cells(np.asarray(self.trail_xy))
+        path = np.stack([cols, rows], axis=1).astype(np.int32).reshape(-1, 1, 2)
+        mask = np.zeros(grid.shape, dtype=np.uint8)
+        cv2.polylines(mask, [path], isClosed=False, color=1, thickness=1, lineType=cv2.LINE_4)
+        grid.navigable[(mask > 0) & (self.states != OCCUPIED)] = True
 
     def _carve_agent(self, grid: NavGrid) -> None:
         """The agent stands where it is: its own cell is navigable even when the mapper's
