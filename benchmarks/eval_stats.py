@@ -121,9 +121,20 @@ def split_line(name: str, label: str, ids: set[str], runs: dict[str, dict]) -> s
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", type=Path)
+    ap.add_argument("--episodes-with", metavar="REASON[,REASON]",
+                    help="print only, per run, the episodes whose planner took any of these "
+                         "decisions (e.g. wait,squeeze: the ones a change to that branch can "
+                         "affect, to run again with --resume)")
     args = ap.parse_args(argv)
     names = [d.name for d in args.runs]
     runs = {(d.name if names.count(d.name) == 1 else str(d)): load(d) for d in args.runs}
+    if args.episodes_with:
+        wanted = args.episodes_with.split(",")
+        for name, d in zip(runs, args.runs, strict=True):
+            hit = sorted(e for e, c in decisions(d, set(runs[name])).items()
+                         if any(c[r] for r in wanted))
+            print(f"{name}: {' '.join(hit)}")
+        return
     print("| run | episodes | s/step median | budget-long episodes | min s | median s | max s |")
     print("|---|---:|---:|---:|---:|---:|---:|")
     for name, rows in runs.items():

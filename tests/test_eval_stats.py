@@ -54,3 +54,15 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
     # decisions of e0, e1 (last line), e2: 14 + 60 + 482 steps, e2 waited 50 (and failed)
     assert "| a | 3 | 556 | 50 | 1 | 0 | 0 | 2 |" in out
     assert "a, wait steps: e2 50" in out
+
+
+def test_the_episodes_with_a_decision_reason_are_listed(tmp_path, capsys):
+    write_run(tmp_path, "a", "fbe", {}, {"e0": "success", "e1": "never"})
+    logs = tmp_path / "logs" / "a" / "w0"
+    logs.mkdir(parents=True)
+    head = "2026-12-14 00:05:08,968 INFO services.planner.service: episode"
+    (logs / "planner.log").write_text(
+        f"{head} e0.1: 27 steps; decisions {{'explore': 14}}\n"
+        f"{head} e1.2: 500 steps; decisions {{'explore': 430, 'squeeze': 3}}\n")
+    load_script().main([str(tmp_path / "a"), "--episodes-with", "wait,squeeze"])
+    assert capsys.readouterr().out.strip() == "a: e1"
