@@ -245,22 +245,22 @@ class FrontierAgent:
         if not frontiers:
             return None
         from_agent = self._from_agent(state, thin)
-        best = min(frontiers, key=lambda f: self._at(state, from_agent, f.viewpoint_xy_m))
-        if not math.isfinite(self._at(state, from_agent, best.viewpoint_xy_m)):
+        dists = [self._at(state, from_agent, f.viewpoint_xy_m) for f in frontiers]
+        nearest = int(np.argmin(dists))
+        if not math.isfinite(dists[nearest]):
             return None
-        xs, ys = thin.cell_centres()
-        vx, vy = best.viewpoint_xy_m
-        goal = thin.navigable & ((xs - vx) ** 2 + (ys - vy) ** 2
-                                 <= self.s.viewpoint_wide_m ** 2)
+        goal = self._viewpoint_mask(state, frontiers[nearest].viewpoint_xy_m, wide=True,
+                                    grid=thin)
         plan = FieldFollower(thin, distance_field(thin, goal), self.s.motion).plan(state.pose)
         return Decision(plan[0], "squeeze") if plan else None
 
     def _viewpoint_mask(self, state: MapState, xy: tuple[float, float],
-                        wide: bool = False) -> np.ndarray:
+                        wide: bool = False, grid: NavGrid | None = None) -> np.ndarray:
+        grid = grid or state.grid
         radius = self.s.viewpoint_wide_m if wide else self.s.viewpoint_goal_m
-        xs, ys = state.grid.cell_centres()
+        xs, ys = grid.cell_centres()
         near = (xs - xy[0]) ** 2 + (ys - xy[1]) ** 2 <= radius ** 2
-        return near & state.grid.navigable
+        return near & grid.navigable
 
     def _current_frontier(self, state: MapState):
         candidates = self._candidates(state)
