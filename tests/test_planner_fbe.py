@@ -96,16 +96,22 @@ def test_a_frontier_judged_unreachable_gets_another_chance_beside_unreachable_on
     assert (decision.reason, agent.m.frontier_id) == ("explore", 1)
 
 
-def narrow_door(width_m: float, step: int = 20, pose=(4.0, 2.5)) -> MapState:
-    """The two rooms with the door narrowed to ``width_m``; one frontier in the east room."""
+def door_of(width_m: float) -> np.ndarray:
+    """The two rooms with the door narrowed to ``width_m`` round y = 2.5 m."""
     grid = two_rooms()
     grid[40:60, 99:101] = OCCUPIED
     half = round(width_m / CELL / 2)
     grid[50 - half:50 + half, 99:101] = FREE
+    return grid
+
+
+def narrow_door(width_m: float, step: int = 20) -> MapState:
+    """:func:`door_of` with the agent at (4, 2.5) facing east; one frontier in the east
+    room."""
     msg = msgspec.structs.replace(update("e", step, []),
-                                  occupancy=m.CompressedArray.from_numpy(grid),
+                                  occupancy=m.CompressedArray.from_numpy(door_of(width_m)),
                                   frontiers=[_frontier(1, (7.0, 2.5))],
-                                  pose=m.Pose(x_m=pose[0], y_m=pose[1], yaw_rad=0.0))
+                                  pose=m.Pose(x_m=4.0, y_m=2.5, yaw_rad=0.0))
     state = MapState("e", agent_radius_m=0.18)
     state.apply(msg)
     return state
@@ -138,12 +144,8 @@ def test_the_way_in_stays_open_for_the_last_resort():
     """A nook entered on a line of navigable cells that the map then closes (walls mapped
     thicker as more depth arrives): its way out is the agent's own path."""
     def at(step: int, pose: tuple[float, float], door_m: float) -> m.MapUpdate:
-        grid = two_rooms()
-        grid[40:60, 99:101] = OCCUPIED
-        half = round(door_m / CELL / 2)
-        grid[50 - half:50 + half, 99:101] = FREE
         return msgspec.structs.replace(update("e", step, []),
-                                       occupancy=m.CompressedArray.from_numpy(grid),
+                                       occupancy=m.CompressedArray.from_numpy(door_of(door_m)),
                                        frontiers=[_frontier(1, (2.0, 2.5))],
                                        pose=m.Pose(x_m=pose[0], y_m=pose[1], yaw_rad=math.pi))
     state = MapState("e", agent_radius_m=0.18)
