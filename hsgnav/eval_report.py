@@ -13,6 +13,11 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
   ``levels``;
 * failure categories (``hsgnav.metrics.failure_category``) per run, and per episode in
   ``failures.csv``;
+* the irregular events the services counted during each run (``service_counters`` of
+  ``run.json``, :data:`IRREGULAR`): a bounded wait that ran out, a message dropped,
+  rejected or answered with an error. In a quiet lockstep run there are none; where there
+  are, the run's results may depend on the machine's load (the same seed need not give
+  the same episodes again) or a service misbehaved;
 
 and ``table1.png``, ``failures.png`` and (when it applies) ``curve.png`` beside it.
 ``python -m hsgnav.eval_report OUT`` rewrites all of it from the run directories;
@@ -26,6 +31,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,6 +57,9 @@ CURVE_KEYS = ("horizon", "levels")
 BOOTSTRAP_RESAMPLES = 2000
 BOOTSTRAP_SEED = 0
 SUBSETS = (("all", "overall"), (f"d0 > {LONG_EPISODE_D0_M:g} m", "long_d0_gt_10m"))
+# Counter names (``Node.count`` in the services) of events a quiet lockstep run never has.
+IRREGULAR = re.compile(r"late|overflow|oversized|malformed|rejected|errors|replayed|"
+                       r"repeated|corrupt")
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,14 @@ class Run:
     episode_ids: Sequence[str] = ()
     error_list: Sequence[tuple[str, str]] = ()
     episodes: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    # service -> counter -> count, from run.json; None: not recorded (an older run)
+    service_counters: Mapping[str, Mapping[str, int]] | None = None
+
+    def irregular(self) -> dict[str, int]:
+        """``service: counter`` -> count of the :data:`IRREGULAR` counters above 0."""
+        return {f"{service}: {key}": n
+                for service, counters in sorted((self.service_counters or {}).items())
+                for key, n in sorted(counters.items()) if n > 0 and IRREGULAR.search(key)}
 
     def by_episode(self) -> dict[str, EpisodeMetrics]:
         """Episode id -> metrics (the first line of an id counts)."""
@@ -108,7 +125,7 @@ def load_run(run_dir: Path) -> Run:
                settings=_bare_planner_keys(meta.get("settings") or {}),
                metrics=tuple(metrics),
                errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
-               episodes=episodes)
+               episodes=episodes, service_counters=meta.get("service_counters"))
 
 
 def load_runs(out_dir: Path) -> list[Run]:
@@ -127,7 +144,8 @@ def restrict(run: Run, episode_ids: set[str]) -> Run:
                errors=sum(1 for e, _ in run.error_list if e in episode_ids),
                episode_ids=tuple(keep),
                error_list=tuple(x for x in run.error_list if x[0] in episode_ids),
-               episodes={e: v for e, v in run.episodes.items() if e in episode_ids})
+               episodes={e: v for e, v in run.episodes.items() if e in episode_ids},
+               service_counters=run.service_counters)
 
 
 # --- statistics --------------------------------------------------------------------------
@@ -404,6 +422,22 @@ def _errors_section(runs: Sequence[Run]) -> list[str]:
     return lines + [""]
 
 
+def _irregular_section(runs: Sequence[Run]) -> list[str]:
+    lines = ["## Irregular service events", "",
+             "What the services counted besides their normal traffic, summed over each "
+             "run's pipelines (`service_counters` in `run.json`; for a `--resume`d run, the "
+             "last invocation's). A quiet lockstep run has none; a run that has some may "
+             "depend on the machine's load.", ""]
+    rows = []
+    for r in runs:
+        if r.service_counters is None:
+            rows.append((r.name, "not recorded", ""))
+            continue
+        events = r.irregular()
+        rows += [(r.name, k, str(n)) for k, n in events.items()] or [(r.name, "none", "")]
+    return lines + [markdown_table(("run", "event", "count"), rows), ""]
+
+
 def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
                       reference: str | None = None) -> Path:
     """``out_dir/report.md`` (+ ``failures.csv`` and the PNGs) over ``runs``, by default
@@ -446,6 +480,7 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
     write_failures_csv(out_dir / "failures.csv", runs)
     plot_failures(out_dir / "failures.png", runs)
     lines += ["![Failure categories per run](failures.png)", ""]
+    lines += _irregular_section(runs)
     lines += _errors_section(runs)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")

@@ -21,7 +21,10 @@ running is reported as an error and the run goes on.
 
 Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``
 (``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
-from the episodes it finished),
+from the episodes it finished; ``run.json`` has every service's counters, summed over the
+run's pipelines, as ``service_counters``: what :mod:`hsgnav.eval_report` lists as
+irregular events, e.g. a bounded wait that ran out, says a result may depend on the
+machine's load),
 service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
 (``OUT/report.md`` and its figures) over every run in ``OUT``.
 """
@@ -198,9 +201,37 @@ class Pipeline:
             self.launcher = None
 
 
+async def service_counters(node, services: Sequence[str], timeout_s: float = 5.0
+                           ) -> dict[str, dict[str, int]]:
+    """Each service's counters (its ``info`` answer); a service that does not answer is
+    left out, with a warning."""
+    from hsgnav.contracts.messages import InfoRequest
+    from hsgnav.contracts.registry import info_channel
+    from hsgnav.runtime.node import RpcError
+
+    out = {}
+    for name in services:
+        try:
+            info = await node.request(info_channel(name), InfoRequest(), timeout_s)
+        except RpcError as exc:
+            log.warning("no counters from %s: %s", name, exc)
+            continue
+        out[name] = {str(k): int(v) for k, v in info.counters.items()}
+    return out
+
+
+def add_counters(total: dict[str, dict[str, int]], more: dict[str, dict[str, int]]) -> None:
+    for service, counters in more.items():
+        mine = total.setdefault(service, {})
+        for key, n in counters.items():
+            mine[key] = mine.get(key, 0) + n
+
+
 async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: dict[str, str],
-                  max_steps: int, wait_s: float, on_result) -> list:
-    """Run ``episodes`` on ``pipeline``, restarting it when a process dies."""
+                  max_steps: int, wait_s: float, on_result,
+                  counters: dict[str, dict[str, int]] | None = None) -> list:
+    """Run ``episodes`` on ``pipeline``, restarting it when a process dies; the services'
+    counters of each start are added to ``counters``."""
     from hsgnav.runner import EpisodeResult, Runner, wait_for_services
     from hsgnav.runtime.config import ServiceConfig, load_config
     from hsgnav.runtime.node import Node
@@ -238,6 +269,8 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
                 death = pipeline.dead()
                 if death:
                     break
+            if counters is not None:
+                add_counters(counters, await service_counters(node, pipeline.spec.services))
         finally:
             await node.close()
         if queue:
@@ -309,10 +342,12 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         with partial.open("a", encoding="utf-8") as fh:
             fh.write(result_line(spec.name, result))
 
+    counters: dict[str, dict[str, int]] = {}
+
     async def main() -> list:
         return await asyncio.gather(*(
             _worker(p, c, client_env=router.client_env(), max_steps=max_steps,
-                    wait_s=wait_s, on_result=on_result)
+                    wait_s=wait_s, on_result=on_result, counters=counters)
             for p, c in zip(pipelines, chunks, strict=True)))
 
     try:
@@ -327,12 +362,13 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     return _finish(spec, episodes_all, [*kept.values(), *new], run_dir=run_dir,
                    scenes_dir=scenes_dir, detector=detector, workers=len(chunks),
                    max_steps=max_steps, wall_s=time.monotonic() - start,
-                   pictures=pictures, drawn=new)
+                   pictures=pictures, drawn=new, counters=counters)
 
 
 def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_dir: Path,
             scenes_dir: Path, detector: str, workers: int, max_steps: int, wall_s: float,
-            pictures: bool, drawn: list | None = None) -> list:
+            pictures: bool, drawn: list | None = None,
+            counters: dict[str, dict[str, int]] | None = None) -> list:
     """The run's files, in the episode file's order; the partial file goes."""
     from hsgnav.report import (
         SUMMARY_HEADER,
@@ -350,7 +386,10 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
          # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
          # wall times add up across invocations
-         "episodes_wall_s": round(sum(r.wall_s for r in results), 1)},
+         "episodes_wall_s": round(sum(r.wall_s for r in results), 1),
+         # this invocation's too; a service that died takes its counters with it
+         "service_counters": {k: dict(sorted(v.items()))
+                              for k, v in sorted((counters or {}).items())}},
         indent=1, sort_keys=True) + "\n", encoding="utf-8")
     (run_dir / "episodes.partial.jsonl").unlink(missing_ok=True)
     if pictures:

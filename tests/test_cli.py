@@ -9,6 +9,7 @@ import pytest
 
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
+from hsgnav.eval_report import load_run
 from tests.conftest import DATA
 
 
@@ -89,11 +90,19 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     first, second = metrics("a"), metrics("b")
     assert len(first) == 2 and first == second
     assert sum(m["steps"] for m in first) > 40        # they did explore
-    assert json.loads((out / "a" / "run.json").read_text())["agent"] == "hsg"
+    meta = json.loads((out / "a" / "run.json").read_text())
+    assert meta["agent"] == "hsg"
+    # Every service's counters, and none of the events that would make a run load-dependent.
+    counters = meta["service_counters"]
+    assert set(counters) == {"sim", "mapper", "vlm_gateway", "hsg", "planner"}
+    decided = sum(n for k, n in counters["planner"].items() if k.startswith("planner.reason."))
+    assert decided == sum(m["steps"] for m in first)
+    assert load_run(out / "a").irregular() == {}
     log = (out / "logs" / "a" / "w0" / "planner.log").read_text()
     assert "choices {'visit_" in log        # the hsg choices of each episode, by kind
     report = (out / "report.md").read_text()
     assert "| a " in report and "| b " in report
+    assert "## Irregular service events" in report
     assert (out / "table1.png").is_file()
 
 

@@ -32,11 +32,14 @@ def outcome(ep: str, kind: str, path_factor: float = 1.0) -> dict:
 
 
 def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, str],
-              errors: tuple[str, ...] = (), old: tuple[str, ...] = ()) -> None:
+              errors: tuple[str, ...] = (), old: tuple[str, ...] = (),
+              counters: dict | None = None) -> None:
     d = root / name
     d.mkdir()
-    (d / "run.json").write_text(json.dumps({"name": name, "agent": agent,
-                                            "detector": "noisy", "settings": settings}))
+    meta = {"name": name, "agent": agent, "detector": "noisy", "settings": settings}
+    if counters is not None:
+        meta["service_counters"] = counters
+    (d / "run.json").write_text(json.dumps(meta))
     lines = []
     for ep, kind in episodes.items():
         factor = 2.0 if (agent == "fbe" and ep == "e0") else 1.0
@@ -216,3 +219,26 @@ def test_reference_and_runs_from_elsewhere_cut_to_the_same_episodes(tmp_path):
         main([str(long_dir), "--with", str(main_dir)])        # not a run directory
     with pytest.raises(ValueError, match="nope"):
         write_eval_report(long_dir, reference="nope")
+
+
+def test_irregular_service_events_are_listed_per_run_and_normal_traffic_is_not(tmp_path):
+    write_run(tmp_path, "fbe", "fbe", {}, {"e0": "success"},
+              counters={"planner": {"planner.reason.explore": 40, "sim.step.requests": 41},
+                        "mapper": {"mapper.updates": 41}})
+    write_run(tmp_path, "hsg", "hsg", {}, {"e0": "success"},
+              counters={"planner": {"planner.graph_late": 2, "planner.reason.explore": 30,
+                                    "planner.prior_errors.timeout": 0},
+                        "hsg": {"hsg.descriptions_late": 1, "hsg.updates": 5,
+                                "mapper.update.queue_overflow": 3}})
+    write_run(tmp_path, "old", "hsg", {}, {"e0": "success"})      # before the counters
+    runs = {r.name: r for r in load_runs(tmp_path)}
+    assert runs["fbe"].irregular() == {}
+    assert runs["hsg"].irregular() == {"hsg: hsg.descriptions_late": 1,
+                                       "hsg: mapper.update.queue_overflow": 3,
+                                       "planner: planner.graph_late": 2}
+    text = section(write_eval_report(tmp_path).read_text(), "Irregular service events")
+    assert table_rows(text, "fbe") == [["fbe", "none", ""]]
+    assert [r[1:] for r in table_rows(text, "hsg")] == [
+        ["hsg: hsg.descriptions_late", "1"], ["hsg: mapper.update.queue_overflow", "3"],
+        ["planner: planner.graph_late", "2"]]
+    assert table_rows(text, "old") == [["old", "not recorded", ""]]
