@@ -112,7 +112,8 @@ def test_above_band_points_neither_block_nor_free():
     # only the upper half sees something (a shelf at 2 m, above the agent); the floor
     # rows see nothing, which means "too near" there, so the column adds no free space
     depth = wall_depth(CAM, 2.0)
-    depth[int(CAM.cy_px) - 5:] = 0.0
+    depth[int(CAM.cy_px) - 40:] = 0.0      # rows seeing z > 1.08 m at 2 m only
+    assert CAM.height_m + 2.0 * 40 / CAM.fy_px > OccupancySettings().obstacle_max_height_m
     occ = OccupancyMap()
     occ.integrate(depth, CAM, 0.0, 0.0, 0.0)
     assert not (occ.grid == OCCUPIED).any()
@@ -238,3 +239,43 @@ def test_generated_house_agrees_with_ground_truth():
     assert tolerant >= 0.97 and strict >= 0.95
     for x, y in points:  # the agent's own cells are mapped free
         assert state_at(occ, x, y) == FREE
+
+
+def test_a_worktop_overhanging_at_the_agents_height_is_mapped_as_an_obstacle():
+    """A kitchen island as the generator makes it: body up to 0.878 m, worktop 0.878-0.918 m
+    overhanging the body by 0.2 m on one side. The worktop meets the agent's band (0.1,
+    0.88 m) by 2 mm, so it blocks in the simulator, but from the camera at 0.88 m only its
+    front face shows, above 0.875 m: mapped with a band ending at the agent's height the
+    overhang was FREE, and agents turned in place beside such islands (seed 400,
+    house_0000_ep005: 500 steps in a 1 m pocket, every agent)."""
+    from hsgnav.scene.model import parse_scene
+
+    scene = parse_scene({
+        "format": "hsgnav-scene/1", "id": "island", "wall_height_m": 2.5,
+        "rooms": [{"id": "r0", "type": "kitchen", "polygon": [[0, 0], [5, 0], [5, 3], [0, 3]]}],
+        "walls": [{"a": [0, 0], "b": [5, 0], "thickness_m": 0.1},
+                  {"a": [5, 0], "b": [5, 3], "thickness_m": 0.1},
+                  {"a": [5, 3], "b": [0, 3], "thickness_m": 0.1},
+                  {"a": [0, 3], "b": [0, 0], "thickness_m": 0.1}],
+        "objects": [{"id": "o0", "category": "kitchen_island", "room": "r0",
+                     "position": [2.5, 1.6, 0.46], "yaw_rad": 0.0, "size": [1.271, 0.853, 0.916],
+                     "color_rgb": [0.12, 0.12, 0.13],
+                     "parts": [{"shape": "box", "offset": [0, 0.15, -0.02],
+                                "size": [1.171, 0.553, 0.876], "color_rgb": [0.12, 0.12, 0.13]},
+                               {"shape": "box", "offset": [0, 0, 0.438],
+                                "size": [1.271, 0.853, 0.04], "color_rgb": [0.9, 0.89, 0.86]}]}]},
+                        source="island")
+    gt = build_nav_grid(scene)
+    # the worktop spans y 1.17-2.03, the body y 1.47-2.03: the overhang is y 1.17-1.47
+    under = [(2.5, y) for y in np.arange(1.175, 1.45, 0.05)]
+    assert all(gt.obstacle[gt.world_to_cell(x, y)] for x, y in under)
+    poses = [(x, 0.45, math.pi / 2) for x in (2.0, 2.5, 3.0)]   # facing the overhang side
+    profile = CameraProfile(width_px=320, height_px=240)
+    new = map_scene(scene, poses, profile)
+    assert state_at(new, *under[0]) == OCCUPIED                   # the worktop's front face
+    assert not any(state_at(new, x, y) == FREE for x, y in under)
+    old, cam = OccupancyMap(OccupancySettings(obstacle_max_height_m=0.88)), profile.pinhole()
+    with SimWorld(scene, profile) as world:
+        for x, y, yaw in poses:
+            old.integrate(world.render(x, y, yaw).depth_m, cam, x, y, yaw)
+    assert all(state_at(old, x, y) == FREE for x, y in under[:-1])   # up to the body's face

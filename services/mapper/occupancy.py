@@ -12,7 +12,15 @@ Per frame (:meth:`OccupancyMap.integrate`):
   5 mm inside its edges, and whose horizontal range is ≤ max_range_m marks its cell
   OCCUPIED. Higher points (a shelf above the agent's head) and the floor do not block, as
   in the simulator's navigability rule (open band; the margin keeps the top of a 0.1 m
-  shower tray, seen at 0.1 m ± float noise, out, as the ground truth leaves it).
+  shower tray, seen at 0.1 m ± float noise, out, as the ground truth leaves it). The top
+  of the band, 0.95 m, is 7 cm above the agent's height (0.88 m, the camera's too): a
+  part that reaches a few millimetres below the agent's top blocks it in the simulator,
+  but from the camera at that height only its face above 0.88 m shows. Kitchen worktops
+  are such parts (0.876–0.918 m in the generator), and where one overhangs its body (an
+  island's 0.2 m breakfast bar) a band ending at 0.88 m left the overhang FREE: agents
+  collided there and turned in place for hundreds of steps. Points up to 0.95 m map it;
+  the price is that things hanging 0.88–0.95 m high (a lamp's shade) are mapped as
+  obstacles although the agent would pass under them.
   Points are pushed ``surface_push_m`` (5 mm) away from the camera before binning, so a
   surface lying on a cell edge (walls of the generator sit on the 5 cm lattice) marks the
   cell behind the edge, the one the ground truth marks, instead of flickering between
@@ -68,7 +76,7 @@ _BAND_MARGIN_M = 0.005  # a point must be this far inside the open height band (
 class OccupancySettings:
     cell_m: float = 0.05
     obstacle_min_height_m: float = 0.1     # points between these heights are obstacles
-    obstacle_max_height_m: float = 0.88    # (the agent's height band; higher things don't block)
+    obstacle_max_height_m: float = 0.95    # see the module doc: 7 cm above the agent's head
     stride_px: int = 2                     # pixel subsampling of the depth image
     chunk_m: float = 4.0                   # the grid grows by whole chunks
     max_range_m: float = 5.0
