@@ -195,8 +195,9 @@ def spins(points_xy, n_yaw: int = 12):
     return [(x, y, 2 * math.pi * k / n_yaw) for x, y in points_xy for k in range(n_yaw)]
 
 
-def map_scene(scene, poses, profile: CameraProfile) -> OccupancyMap:
-    occ, cam = OccupancyMap(), profile.pinhole()
+def map_scene(scene, poses, profile: CameraProfile,
+              settings: OccupancySettings | None = None) -> OccupancyMap:
+    occ, cam = OccupancyMap(settings or OccupancySettings()), profile.pinhole()
     with SimWorld(scene, profile) as world:
         for x, y, yaw in poses:
             occ.integrate(world.render(x, y, yaw).depth_m, cam, x, y, yaw)
@@ -274,8 +275,5 @@ def test_a_worktop_overhanging_at_the_agents_height_is_mapped_as_an_obstacle():
     new = map_scene(scene, poses, profile)
     assert state_at(new, *under[0]) == OCCUPIED                   # the worktop's front face
     assert not any(state_at(new, x, y) == FREE for x, y in under)
-    old, cam = OccupancyMap(OccupancySettings(obstacle_max_height_m=0.88)), profile.pinhole()
-    with SimWorld(scene, profile) as world:
-        for x, y, yaw in poses:
-            old.integrate(world.render(x, y, yaw).depth_m, cam, x, y, yaw)
+    old = map_scene(scene, poses, profile, OccupancySettings(obstacle_max_height_m=0.88))
     assert all(state_at(old, x, y) == FREE for x, y in under[:-1])   # up to the body's face

@@ -8,7 +8,7 @@ any grid whose origin is a multiple of c (the simulator's ground truth is).
 Per frame (:meth:`OccupancyMap.integrate`):
 
 * **Obstacles.** Depth pixels (every ``stride_px``-th) are back-projected; a point whose
-  height z lies in the agent's open band (obstacle_min_height_m, obstacle_max_height_m),
+  height z lies in the open band (obstacle_min_height_m, obstacle_max_height_m),
   5 mm inside its edges, and whose horizontal range is ≤ max_range_m marks its cell
   OCCUPIED. Higher points (a shelf above the agent's head) and the floor do not block, as
   in the simulator's navigability rule (open band; the margin keeps the top of a 0.1 m
