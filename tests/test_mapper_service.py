@@ -69,6 +69,39 @@ def test_each_observation_gives_one_map_update_with_map_frontiers_and_objects(ru
     run(main())
 
 
+def test_keyframes_of_the_episode_before_are_still_served_and_older_ones_are_not(run):
+    """The scene graph captions the zones of an episode's last update while the sim may
+    have started the next episode: the mapper keeps one episode's keyframes back."""
+    async def main():
+        node = await open_node()
+        sim, mapper, _ = await start_pipeline(node)
+        try:
+            updates = node.subscribe(channel("mapper.update"))
+            firsts = []
+            for _ in range(3):
+                reply = await node.request(channel("sim.reset"), reset_request(), 30)
+                uid = reply.info.episode_uid
+                while (update := await updates.get(timeout_s=30)).episode_uid != uid:
+                    pass
+                assert update.step == 0 and update.keyframe_id >= 0
+                firsts.append((uid, update.keyframe_id))
+            assert len({uid for uid, _ in firsts}) == 3
+            (old, old_kf), (before, before_kf), (now, now_kf) = firsts
+            for uid, kf_id in ((before, before_kf), (now, now_kf)):
+                kf = await node.request(channel("mapper.keyframe"), m.KeyframeRequest(
+                    episode_uid=uid, keyframe_id=kf_id), 10)
+                assert kf.step == 0 and kf.rgb_jpeg
+            with pytest.raises(RpcError) as err:
+                await node.request(channel("mapper.keyframe"), m.KeyframeRequest(
+                    episode_uid=old, keyframe_id=old_kf), 10)
+            assert err.value.code is m.ErrorCode.NOT_FOUND
+            assert err.value.field == "episode_uid"
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main())
+
+
 def test_corrupt_and_misshaped_observations_are_counted_and_the_mapper_goes_on(run):
     async def main():
         node = await open_node()

@@ -1,7 +1,9 @@
 """The mapper service: ``sim/observation`` in, ``mapper/update`` out, one per step.
 
 Each observation is integrated in a worker thread (the loop stays free for ``@rpc/info``
-and ``@rpc/keyframe``), in arrival order. A corrupt or mis-shaped observation is counted
+and ``@rpc/keyframe``), in arrival order. ``@rpc/keyframe`` serves the current episode's
+keyframes and those of the episode before it (the scene graph may still caption the zones
+of an episode that has just ended). A corrupt or mis-shaped observation is counted
 (``mapper.rejected``), logged and skipped; the mapper goes on with the next one.
 """
 
@@ -31,6 +33,7 @@ from hsgnav.runtime.service import Service, service_main
 from services.mapper.core import MapperCore, MapperOutput, MapperSettings
 from services.mapper.detector import PROFILES
 from services.mapper.frontiers import Frontier
+from services.mapper.keyframes import KeyframeStore
 from services.mapper.objects import ObjectInstance
 
 log = logging.getLogger(__name__)
@@ -79,6 +82,9 @@ class MapperService(Service[MapperConfig]):
                                               detector_seed=config.detector_seed))
         self._episode_uid: str | None = None
         self._last_step = -1
+        # The episode before this one and its keyframes: the scene graph captions the zones
+        # of an episode's last update while the sim has already started the next one.
+        self._previous: tuple[str, KeyframeStore] | None = None
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -116,6 +122,8 @@ class MapperService(Service[MapperConfig]):
         info = await self.node.request(channel("sim.episode_info"),
                                        EpisodeInfoRequest(episode_uid=obs.episode_uid),
                                        self.config.rpc_timeout_s)
+        if self._episode_uid is not None:
+            self._previous = (self._episode_uid, self.core.keyframes)
         self.core.reset(PinholeCamera.from_info(obs.camera), info.episode_id)
         self._episode_uid = obs.episode_uid
         self._last_step = -1
@@ -136,10 +144,14 @@ class MapperService(Service[MapperConfig]):
             processing_ms=out.processing_ms, collided=obs.collided)
 
     async def keyframe(self, request: KeyframeRequest) -> Keyframe:
-        if request.episode_uid != self._episode_uid:
-            raise ServiceFault(ErrorCode.NOT_FOUND, f"episode '{request.episode_uid}' is not "
-                               "the current one", "episode_uid")
-        kf = self.core.keyframes.get(request.keyframe_id)
+        if request.episode_uid == self._episode_uid:
+            store = self.core.keyframes
+        elif self._previous is not None and request.episode_uid == self._previous[0]:
+            store = self._previous[1]
+        else:
+            raise ServiceFault(ErrorCode.NOT_FOUND, f"episode '{request.episode_uid}' is "
+                               "neither the current one nor the one before", "episode_uid")
+        kf = store.get(request.keyframe_id)
         if kf is None:
             raise ServiceFault(ErrorCode.NOT_FOUND, f"no keyframe {request.keyframe_id}",
                                "keyframe_id")
