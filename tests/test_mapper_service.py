@@ -81,8 +81,9 @@ def test_keyframes_of_the_episode_before_are_still_served_and_older_ones_are_not
             for _ in range(3):
                 reply = await node.request(channel("sim.reset"), reset_request(), 30)
                 uid = reply.info.episode_uid
-                while (update := await updates.get(timeout_s=30)).episode_uid != uid:
-                    pass
+                update = await updates.get(timeout_s=30)
+                while update.episode_uid != uid:   # the last updates of the episode before
+                    update = await updates.get(timeout_s=30)
                 assert update.step == 0 and update.keyframe_id >= 0
                 firsts.append((uid, update.keyframe_id))
             assert len({uid for uid, _ in firsts}) == 3
