@@ -63,3 +63,7 @@ def test_the_belief_planner_constants_are_run_keys_and_bad_values_are_refused():
     for bad in ("levels=3", "gamma=0", "lam=-1", "horizon=-1"):
         with pytest.raises(RunSpecError, match="required"):
             check_run(parse_run(f"hsg:{bad}"), {})
+    check_run(parse_run("ref=hsg:unexplored_prior=reference"), {})
+    with pytest.raises(RunSpecError, match="unexplored_prior: must be one of complement, "
+                                           "reference, got 'median'"):
+        check_run(parse_run("hsg:unexplored_prior=median"), {})

@@ -7,6 +7,7 @@ import pytest
 from services.planner.belief import (
     FALLBACK_PRIOR,
     UNEXPLORED,
+    UNEXPLORED_FLOOR,
     belief,
     exploration_evidence,
     ig_threshold,
@@ -46,3 +47,28 @@ def test_missing_priors_fall_back_and_no_frontiers_leave_the_priors():
     assert b["r0"] == pytest.approx(b["r1"]) and FALLBACK_PRIOR == 0.5
     flat = belief({"r0": 0.8, "r1": 0.2}, {}, [], 100.0)
     assert sum(flat.values()) == pytest.approx(1.0) and flat["r0"] > flat["r1"]
+
+
+def test_the_reference_rule_weighs_r_u_on_the_backends_own_scale():
+    gains = {"r0": [400.0], "r1": [400.0]}
+    # Scores on a probability scale and the same scores as a small-valued backend (MiniLM's
+    # cosines) gives: the complement rule reads the small ones as "nothing fits" ...
+    calibrated = {"r0": 0.6, "r1": 0.1}
+    small = {n: v / 4 for n, v in calibrated.items()}
+    c_cal = belief(calibrated, gains, [400.0], 100.0)
+    c_small = belief(small, gains, [400.0], 100.0)
+    assert c_small[UNEXPLORED] > c_cal[UNEXPLORED] + 0.3
+    # ... while with r_u's prior scored by the same backend, the belief does not change.
+    r_cal = belief(calibrated, gains, [400.0], 100.0, unexplored_p=0.2)
+    r_small = belief(small, gains, [400.0], 100.0, unexplored_p=0.2 / 4)
+    for n in r_cal:
+        assert r_small[n] == pytest.approx(r_cal[n], rel=1e-4)
+    # r_u leads exactly when every explored region scores below an unknown room.
+    low = belief({"r0": 0.05, "r1": 0.1}, gains, [400.0], 100.0, unexplored_p=0.2)
+    assert max(low, key=low.get) == UNEXPLORED
+    assert max(r_cal, key=r_cal.get) == "r0"
+
+
+def test_a_reference_prior_of_zero_does_not_rule_r_u_out():
+    b = belief({"r0": 0.3}, {"r0": [400.0]}, [400.0], 100.0, unexplored_p=0.0)
+    assert b[UNEXPLORED] == pytest.approx(UNEXPLORED_FLOOR / (0.3 + UNEXPLORED_FLOOR), rel=1e-4)

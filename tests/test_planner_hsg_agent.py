@@ -26,7 +26,7 @@ def frontier(i: int, x: float, y: float, ig: int = 800) -> m.Frontier:
                       info_gain_cells=ig)
 
 
-def setup(target: str, pose_x: float = 4.0):
+def setup(target: str, pose_x: float = 4.0, **settings):
     # The bedroom objects are left of the wall (x < 5 m), the living room's right of it.
     msg = msgspec.structs.replace(
         update("e", 20, OBJECTS, full=True), pose=m.Pose(x_m=pose_x, y_m=2.5, yaw_rad=0.0),
@@ -36,7 +36,8 @@ def setup(target: str, pose_x: float = 4.0):
     graph = HsgBuilder().update(two_rooms(), (0.0, 0.0), 0.05,
                                 [object_view(o) for o in OBJECTS], step=20)
     view = GraphView(graph_message("e", graph, 1, 0.0, 0))
-    agent = HsgAgent(target, HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0)))
+    agent = HsgAgent(target, HsgAgentSettings(fbe=FbeSettings(initial_spin_steps=0),
+                                              **settings))
     agent.set_graph(view)
     missing = agent.descriptions()
     reply = asyncio.run(OfflineBackend().prior(m.PriorRequest(
@@ -59,6 +60,27 @@ def test_the_agent_heads_for_the_room_the_prior_favours():
     fbe.act(state)
     assert fbe.m.frontier_id == 1    # the nearest frontier, in the bedroom
     assert agent.decisions == 1 and agent.choice_counts == {kind: 1}
+
+
+def test_the_reference_rule_asks_the_gateway_for_an_unexplored_room():
+    import pytest
+
+    from services.planner.belief import UNEXPLORED_DESCRIPTION
+
+    agent, state = setup("armchair", pose_x=4.0, unexplored_prior="reference")
+    # setup() sent every missing description, r_u's among them, to the offline backend,
+    # which recognises nothing in it and answers the armchair's mean typicality.
+    reference = agent.priors[UNEXPLORED_DESCRIPTION]
+    assert 0 < reference < 1 and agent.unexplored_p() == reference
+    assert agent.descriptions() == {}
+    far = frontier(9, 30.0, 30.0)                 # near no zone: valued as unexplored space
+    assert agent.frontier_value(agent.view, far) == reference
+    decision = agent.act(state)
+    assert decision.reason == "explore" and agent.choice is not None
+    plain, _ = setup("armchair", pose_x=4.0)      # the default rule asks for no reference
+    assert UNEXPLORED_DESCRIPTION not in plain.priors and plain.unexplored_p() is None
+    with pytest.raises(ValueError, match="unexplored_prior: must be one of"):
+        HsgAgent("armchair", HsgAgentSettings(unexplored_prior="median"))
 
 
 def test_the_same_seed_gives_the_same_choice():

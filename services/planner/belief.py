@@ -1,11 +1,22 @@
 """The hierarchical belief over HSG_t (paper Sec. 5.1, Eq. 6-7), without IO.
 
 - Semantic prior p(r): the gateway's ``prior`` score of each region description, in [0, 1].
-  The virtual region r_u ("unexplored space") gets ``p(r_u) = clip(1 - max_r p(r), lo, hi)``:
-  high when every explored region scores low, low when one scores high (the paper's rule,
-  "up-weight r_u when all explored regions receive low scores", made explicit). Until the
-  gateway has answered, a region's prior is :data:`FALLBACK_PRIOR` (uniform; documented
-  fallback, so that the belief never waits).
+  The virtual region r_u ("unexplored space") gets its prior by one of two rules (the
+  paper's "up-weight r_u when all explored regions receive low scores", made explicit):
+
+  - ``complement`` (the default): ``p(r_u) = clip(1 - max_r p(r), lo, hi)``, high when every
+    explored region scores low, low when one scores high. It reads the scores as
+    probabilities: a backend whose scores are all small (MiniLM's cosines, an LLM that
+    answers 0.3 everywhere) makes r_u win almost every decision.
+  - ``reference``: ``p(r_u)`` is the gateway's prior of :data:`UNEXPLORED_DESCRIPTION`, a
+    room the agent knows nothing about, scored by the same backend as the regions. r_u then
+    gains belief exactly when the explored regions score below what an unknown room would,
+    on the backend's own scale: ``Norm(p · e)`` is unchanged when every score (the
+    reference's too) is multiplied by the same factor.
+
+  Until the gateway has answered, a region's prior is :data:`FALLBACK_PRIOR` (uniform;
+  documented fallback, so that the belief never waits), and r_u's under ``reference`` is the
+  ``complement`` rule's.
 - Exploration evidence (Eq. 6): ``e(r) = sum of IG(f) over f in F(r) with IG(f) > tau_G /
   (sum of IG(f) over F(r) + eps)``; a region with no frontier has e = 0 (nothing left to
   see there), and r_u's frontiers are those in no region. ``tau_G`` grows with the target's
@@ -21,6 +32,12 @@ from collections.abc import Iterable, Mapping
 
 UNEXPLORED = "unexplored"     # the id of the virtual node r_u / z_u
 FALLBACK_PRIOR = 0.5          # a node's prior until the gateway answers
+# What the ``reference`` rule asks the gateway to score for r_u: a room nobody has seen. The
+# offline backend recognises nothing in it and answers the target's mean typicality over
+# room types; a language model answers how likely the target is in an arbitrary room.
+UNEXPLORED_DESCRIPTION = "an unexplored room of the house"
+UNEXPLORED_RULES = ("complement", "reference")
+UNEXPLORED_FLOOR = 0.01       # the ``reference`` rule's least p(r_u): never ruled out
 EPS = 1e-6
 
 # Information gain is in map cells (5 cm): unknown cells visible from a frontier's viewpoint.
@@ -54,16 +71,19 @@ def unexplored_prior(priors: Iterable[float], lo: float = 0.05, hi: float = 0.95
 
 
 def belief(priors: Mapping[str, float | None], gains: Mapping[str, list[float]],
-           unexplored_gains: list[float], tau_g: float) -> dict[str, float]:
+           unexplored_gains: list[float], tau_g: float,
+           unexplored_p: float | None = None) -> dict[str, float]:
     """Eq. 7 over the nodes of one layer plus the virtual node :data:`UNEXPLORED`.
 
     ``priors[node]`` is the gateway's score or None while it has not answered
     (:data:`FALLBACK_PRIOR` is used); ``gains[node]`` the IG of the node's frontiers;
-    ``unexplored_gains`` those of frontiers in no node. Returns a distribution; when every
+    ``unexplored_gains`` those of frontiers in no node; ``unexplored_p`` r_u's prior (the
+    ``reference`` rule), None for the ``complement`` rule. Returns a distribution; when every
     product is 0 (no frontier anywhere), the normalised priors.
     """
     p = {n: FALLBACK_PRIOR if v is None else float(v) for n, v in priors.items()}
-    p[UNEXPLORED] = unexplored_prior([v for n, v in p.items()])
+    p[UNEXPLORED] = (unexplored_prior(list(p.values())) if unexplored_p is None
+                     else max(float(unexplored_p), UNEXPLORED_FLOOR))
     e = {n: exploration_evidence(gains.get(n, []), tau_g) for n in priors}
     e[UNEXPLORED] = exploration_evidence(unexplored_gains, tau_g)
     raw = {n: p[n] * e[n] for n in p}

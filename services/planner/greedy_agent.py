@@ -5,7 +5,8 @@ frontier whose value is highest, with no lookahead and no travel cost. Here the 
 frontier is the gateway's prior of the scene-graph node it lies in: its zone, else the zone
 nearest to it within ``HsgAgentSettings.nearby_m`` (a frontier is at the edge of the
 known map, often just outside every zone), else the region of that zone; frontiers near no
-node get ``FALLBACK_PRIOR`` (``HsgAgent.frontier_value``). Ties (values within
+node get ``FALLBACK_PRIOR``, or with ``unexplored_prior=reference`` the gateway's prior of an
+unexplored room (``HsgAgent.frontier_value``). Ties (values within
 ``tie_margin``) go to the geodesically nearest frontier. Same services, same priors, same
 motion as ``hsg``: the only difference is the decision rule, which is what the comparison
 is for.

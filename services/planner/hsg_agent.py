@@ -39,6 +39,8 @@ from hsgnav.contracts.messages import Frontier
 from services.planner.belief import (
     FALLBACK_PRIOR,
     UNEXPLORED,
+    UNEXPLORED_DESCRIPTION,
+    UNEXPLORED_RULES,
     belief,
     exploration_evidence,
     ig_threshold,
@@ -72,6 +74,9 @@ class HsgAgentSettings:
     # (:meth:`HsgAgent._lookahead`; experimental, see docs/BENCHMARKS.md)
     unexplored: str = "prior"
     unexplored_margin: float = 0.02
+    # r_u's prior (belief.py): "complement" = 1 - the best explored prior; "reference" = the
+    # gateway's prior of UNEXPLORED_DESCRIPTION, which also values the frontiers near no node
+    unexplored_prior: str = "complement"
     nearby_m: float = 2.0            # a frontier outside every zone takes a zone this close
     redecide_every: int = 10
     seed: int = 0
@@ -80,6 +85,9 @@ class HsgAgentSettings:
 class HsgAgent(FrontierAgent):
     def __init__(self, target_category: str, settings: HsgAgentSettings | None = None) -> None:
         self.hs = settings or HsgAgentSettings()
+        if self.hs.unexplored_prior not in UNEXPLORED_RULES:
+            raise ValueError(f"unexplored_prior: must be one of {', '.join(UNEXPLORED_RULES)}, "
+                             f"got '{self.hs.unexplored_prior}'")
         super().__init__(target_category, self.hs.fbe)
         self.view: GraphView | None = None
         self.priors: dict[str, float] = {}     # description -> the gateway's prior
@@ -97,11 +105,22 @@ class HsgAgent(FrontierAgent):
         self.view = view
 
     def descriptions(self) -> dict[str, str]:
-        """Region and zone descriptions of the latest graph that have no prior yet."""
+        """Region and zone descriptions of the latest graph that have no prior yet (and,
+        under the ``reference`` rule, r_u's :data:`UNEXPLORED_DESCRIPTION`)."""
         if self.view is None:
             return {}
-        return {n.id: n.description for n in self.view.graph.nodes
-                if n.layer in ("region", "zone") and n.description not in self.priors}
+        missing = {n.id: n.description for n in self.view.graph.nodes
+                   if n.layer in ("region", "zone") and n.description not in self.priors}
+        if self.hs.unexplored_prior == "reference" and UNEXPLORED_DESCRIPTION not in self.priors:
+            missing[UNEXPLORED] = UNEXPLORED_DESCRIPTION
+        return missing
+
+    def unexplored_p(self) -> float | None:
+        """r_u's prior under the ``reference`` rule once the gateway has scored it; None
+        otherwise (the belief then uses the ``complement`` rule)."""
+        if self.hs.unexplored_prior != "reference":
+            return None
+        return self.priors.get(UNEXPLORED_DESCRIPTION)
 
     # --- the frontier choice ---------------------------------------------------------
     def _nearest(self, state: MapState, candidates: list):
@@ -172,16 +191,17 @@ class HsgAgent(FrontierAgent):
     # --- frontier values (the zone priors) ---------------------------------------------
     def frontier_value(self, view: GraphView, frontier: Frontier) -> float:
         """The prior of the zone ``frontier`` lies in (else of the zone within
-        ``nearby_m``, else of that zone's region); FALLBACK_PRIOR near no node."""
+        ``nearby_m``, else of that zone's region); near no node (or before the gateway has
+        answered), r_u's prior under the ``reference`` rule, else FALLBACK_PRIOR."""
         zone = self._frontier_zone(view, frontier)
-        if zone is None:
-            return FALLBACK_PRIOR
-        for node_id in (zone, view.region_of(zone)):
-            if node_id is not None and node_id in view.nodes:
-                prior = self.priors.get(view.nodes[node_id].description)
-                if prior is not None:
-                    return float(prior)
-        return FALLBACK_PRIOR
+        if zone is not None:
+            for node_id in (zone, view.region_of(zone)):
+                if node_id is not None and node_id in view.nodes:
+                    prior = self.priors.get(view.nodes[node_id].description)
+                    if prior is not None:
+                        return float(prior)
+        reference = self.unexplored_p()
+        return FALLBACK_PRIOR if reference is None else float(reference)
 
     def _frontier_zone(self, view: GraphView, frontier: Frontier) -> str | None:
         """The zone ``frontier`` lies in, else the nearest within ``nearby_m``."""
@@ -263,7 +283,7 @@ class HsgAgent(FrontierAgent):
                  if self.hs.evidence else {i: [1.0 + tau_g] for i in ids})
         outside_gains = ([float(f.info_gain_cells) for f in outside] if self.hs.evidence
                          else [1.0 + tau_g] * bool(outside))
-        b = belief(priors, gains, outside_gains, tau_g)
+        b = belief(priors, gains, outside_gains, tau_g, self.unexplored_p())
         nodes = [AGENT, *ids]
         cost = np.full((len(nodes), len(nodes)), np.inf)
         cost[1:, 1:] = view.travel_costs(ids)

@@ -37,6 +37,7 @@ from hsgnav.nav.motion import Pose2D
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError
 from hsgnav.runtime.service import Service, service_main
+from services.planner.belief import UNEXPLORED_RULES
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
 from services.planner.greedy_agent import GreedySemanticAgent
@@ -70,6 +71,8 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     redecide_every: int = 10           # steps between decisions of the hsg agent
     unexplored: str = "prior"          # visit(r_u): "prior" (best zone priors) | "tour" (all)
     #                                    | "lookahead" (POUCT over frontier groups)
+    unexplored_prior: str = "complement"   # p(r_u): "complement" (1 - best explored prior)
+    #                                    | "reference" (the prior of an unexplored room; belief.py)
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
@@ -84,6 +87,9 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
         if self.unexplored not in ("prior", "tour", "lookahead"):
             raise ValueError("unexplored: must be prior, tour or lookahead, got "
                              f"'{self.unexplored}'")
+        if self.unexplored_prior not in UNEXPLORED_RULES:
+            raise ValueError(f"unexplored_prior: must be one of {', '.join(UNEXPLORED_RULES)}"
+                             f", got '{self.unexplored_prior}'")
         if self.squeeze_radius_m < 0:
             raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
@@ -204,6 +210,7 @@ class PlannerService(Service[PlannerConfig]):
                     fbe=fbe, horizon=c.horizon, levels=c.levels, evidence=c.evidence,
                     num_sims=c.num_sims, gamma=c.gamma, r_succ=c.r_succ, lam=c.lam,
                     redecide_every=c.redecide_every, unexplored=c.unexplored,
+                    unexplored_prior=c.unexplored_prior,
                     seed=c.seed))
                 self._target_text = info.instance_text or info.object_category
             else:
