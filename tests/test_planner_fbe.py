@@ -158,3 +158,54 @@ def test_the_way_in_stays_open_for_the_last_resort():
     state.trail_xy = state.trail_xy[-1:]                 # without the path: shut in
     state.apply(at(41, (6.0, 2.5), 0.2))
     assert FrontierAgent("bed", FbeSettings(initial_spin_steps=0)).act(state).reason == "wait"
+
+
+def _toilet_behind_the_wall(door_open: bool = True, table: str = "") -> MapState:
+    """two_rooms() with a toilet against the east face of the wall at x = 5 m, 1.5 m south
+    of the door; the agent in the west room. ``table``: "mapped" or "unmapped", a low table
+    just east of the toilet (occupied cells, with or without an object instance)."""
+    from tests.test_hsg_service import obj
+
+    grid = two_rooms()
+    if not door_open:
+        grid[40:60, 99:101] = OCCUPIED
+    toilet = obj(1, "toilet", 5.35, 1.0)
+    objects = [toilet]
+    grid[15:25, 102:112] = OCCUPIED                       # its footprint, 5.1-5.6 x 0.75-1.25
+    if table:
+        grid[15:25, 112:122] = OCCUPIED                   # 5.6-6.1 x 0.75-1.25
+        if table == "mapped":
+            objects.append(obj(2, "coffee_table", 5.85, 1.0))
+    msg = msgspec.structs.replace(update("e", 40, objects, full=True),
+                                  occupancy=m.CompressedArray.from_numpy(grid),
+                                  pose=m.Pose(x_m=2.0, y_m=2.5, yaw_rad=0.0))
+    state = MapState("e", agent_radius_m=0.18)
+    state.apply(msg)
+    return state
+
+
+def _at_xy(state: MapState, mask: np.ndarray, x: float, y: float) -> bool:
+    return bool(mask[state.grid.world_to_cell(x, y)])
+
+
+def test_the_approach_goal_is_in_view_of_the_target_not_behind_a_wall():
+    state = _toilet_behind_the_wall()
+    agent = FrontierAgent("toilet", FbeSettings(initial_spin_steps=0))
+    targets = agent.target_objects(state)
+    assert [t.label for t in targets] == ["toilet"]
+    goal = agent._approach_mask(state, targets)
+    assert not _at_xy(state, goal, 4.7, 1.0)          # 0.4 m away, through the wall
+    assert _at_xy(state, goal, 5.8, 1.0) and _at_xy(state, goal, 5.35, 1.5)
+    through = FrontierAgent("toilet", FbeSettings(initial_spin_steps=0, line_of_sight=False))
+    assert _at_xy(state, through._approach_mask(state, targets), 4.7, 1.0)
+    # Mapped furniture does not hide the target (the camera sees over it); unmapped
+    # occupied cells do.
+    far = FrontierAgent("toilet", FbeSettings(initial_spin_steps=0, approach_distance_m=1.0))
+    for table, in_view in (("mapped", True), ("unmapped", False)):
+        tabled = _toilet_behind_the_wall(table=table)
+        goal = far._approach_mask(tabled, far.target_objects(tabled))
+        assert _at_xy(tabled, goal, 6.4, 1.0) == in_view       # beyond the table
+        assert _at_xy(tabled, goal, 5.35, 1.6) and not _at_xy(tabled, goal, 4.7, 1.0)
+    # ... and with nothing in view reachable (the door shut), the near cells are the goal.
+    shut = _toilet_behind_the_wall(door_open=False)
+    assert _at_xy(shut, agent._approach_mask(shut, agent.target_objects(shut)), 4.7, 1.0)

@@ -74,9 +74,10 @@ def occluder_mask(grid: NavGrid, scene: Scene, target: SceneObject,
     return occ
 
 
-def _sees(grid: NavGrid, occ: np.ndarray, starts_xy: np.ndarray,
-          point_xy: np.ndarray) -> np.ndarray:
-    """For each start [N, 2], whether the segment to ``point_xy`` avoids ``occ``."""
+def segments_clear(grid: NavGrid, occ: np.ndarray, starts_xy: np.ndarray,
+                   point_xy: np.ndarray) -> np.ndarray:
+    """For each start [N, 2], whether the segment to ``point_xy`` avoids ``occ`` (sampled
+    every half cell)."""
     length_m = float(np.max(np.linalg.norm(starts_xy - point_xy, axis=1), initial=0.0))
     n_t = max(2, math.ceil(length_m / (grid.cell_m / 2)) + 1)
     t = np.linspace(0.0, 1.0, n_t)[None, :, None]
@@ -137,7 +138,7 @@ def _view_points_on(grid: NavGrid, scene: Scene, obj: SceneObject, max_distance_
         todo = ~visible
         if not todo.any():
             break
-        visible[todo] = _sees(grid, occ, starts[todo], point)
+        visible[todo] = segments_clear(grid, occ, starts[todo], point)
     out = np.zeros(grid.shape, dtype=bool)
     out[rows[visible], cols[visible]] = True
     return out

@@ -2,7 +2,8 @@
 
 The greedy baseline of the paper's Sec. 4.2 / 5.4: explore the nearest frontier (by
 geodesic distance on M_t) until an object whose stable label is the target is known, then
-go to the nearest navigable point near it and stop. Paths are FMM distance fields on the
+go to the nearest navigable point near it from which it is in line of sight on M_t, and
+stop. Paths are FMM distance fields on the
 occupancy map inflated by the agent radius, followed with the discrete actions
 (``local_planner.FieldFollower``). It never reads ground truth: only ``MapUpdate``s.
 """
@@ -21,6 +22,7 @@ from hsgnav.nav.geodesic import distance_field
 from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import OCCUPIED
+from hsgnav.nav.viewpoints import segments_clear
 from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
 from services.planner.map_state import MapState
 
@@ -29,7 +31,8 @@ from services.planner.map_state import MapState
 class FbeSettings:
     motion: MotionSettings = MotionSettings()
     approach_distance_m: float = 0.7   # goal: navigable cells this close to the target's
-    #                                    footprint (the sim's view points reach 1.0 m)
+    #                                    footprint (the sim's view points reach 1.0 m) ...
+    line_of_sight: bool = True         # ... that see it on M_t (False: through walls too)
     min_target_score: float = 1.0      # accumulated detector score of the stable label
     min_target_confidence: float = 0.5
     viewpoint_goal_m: float = 0.15     # a frontier's viewpoint counts as reached within this
@@ -84,12 +87,65 @@ class FrontierAgent:
                 and o.label_confidence >= self.s.min_target_confidence]
 
     def _approach_mask(self, state: MapState, objects: list[ObjectInstance]) -> np.ndarray:
+        """The approach goal: navigable cells within ``approach_distance_m`` of a target's
+        footprint and, with ``line_of_sight``, from which that target is in view on M_t,
+        as the sim's view points must see the object. Without it an agent stops behind the
+        wall a toilet stands against (seed 300 house_0007: five wrong stops of five, 0.4 m
+        from the toilet, in the hallway). When no cell in view is reachable yet (the room's
+        floor not mapped), the cells near enough are the goal, as before."""
         assert state.grid is not None
-        mask = np.zeros(state.grid.shape, dtype=bool)
+        grid = state.grid
+        near = np.zeros(grid.shape, dtype=bool)
+        seen = np.zeros(grid.shape, dtype=bool)
         for obj in objects:
-            mask |= state.footprint_mask(obj)
-        dist_m = ndimage.distance_transform_edt(~mask) * state.grid.cell_m
-        return state.grid.navigable & (dist_m <= self.s.approach_distance_m)
+            own = state.footprint_mask(obj)
+            dist_m = ndimage.distance_transform_edt(~own) * grid.cell_m
+            near_one = grid.navigable & (dist_m <= self.s.approach_distance_m)
+            near |= near_one
+            if self.s.line_of_sight:
+                seen |= self._in_view(state, obj, own, near_one & ~seen)
+        if self.s.line_of_sight and seen.any():
+            reach = self._from_agent(state)
+            if np.isfinite(reach[seen]).any():
+                return seen
+        return near
+
+    def _in_view(self, state: MapState, obj: ObjectInstance, own: np.ndarray,
+                 cells: np.ndarray) -> np.ndarray:
+        """The ``cells`` from which ``obj`` is in line of sight on M_t: the segment to its
+        centre or to a corner of its footprint (pulled half a cell in) crosses no occupied
+        cell. The occupancy map has no heights, so every mapped object (and a cell round
+        each) is see-through, as the sim lets the camera see over furniture lower than
+        itself: what is left to block the view is walls and unmapped clutter."""
+        grid = state.grid
+        rows, cols = np.nonzero(cells)
+        out = np.zeros(grid.shape, dtype=bool)
+        if rows.size == 0:
+            return out
+        objects = np.zeros(grid.shape, dtype=bool)
+        for other in state.objects.values():
+            objects |= state.footprint_mask(other)
+        objects |= own
+        see_through = ndimage.binary_dilation(objects, iterations=1)
+        occ = (state.states == OCCUPIED) & ~see_through
+        centre = np.asarray(obj.centroid_xyz_m[:2], dtype=float)
+        points = [centre]
+        for x, y in obj.footprint_xy_m or []:
+            corner = np.array([x, y], dtype=float)
+            offset = centre - corner
+            length = float(np.linalg.norm(offset))
+            points.append(corner + offset * min(1.0, grid.cell_m / 2 / length)
+                          if length > 0 else corner)
+        xs, ys = grid.cell_centres()
+        starts = np.stack([xs[0, cols], ys[rows, 0]], axis=1)
+        visible = np.zeros(rows.size, dtype=bool)
+        for point in points:
+            todo = ~visible
+            if not todo.any():
+                break
+            visible[todo] = segments_clear(grid, occ, starts[todo], point)
+        out[rows[visible], cols[visible]] = True
+        return out
 
     # --- the decision ----------------------------------------------------------------
     def act(self, state: MapState) -> Decision:
