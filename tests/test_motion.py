@@ -82,3 +82,25 @@ def test_stop_keeps_the_pose_and_unknown_actions_fail(grid):
     assert apply_action(grid, pose, "stop") == (pose, False)
     with pytest.raises(ValueError, match="unknown action"):
         apply_action(grid, pose, "jump")
+
+
+def test_with_sliding_a_blocked_diagonal_step_goes_on_along_the_wall(grid):
+    start = Pose2D(4.6, 3.0, math.radians(20))      # heading for the wall at x = 5 m
+    pose, collided = start, False
+    while not collided:
+        pose, collided = apply_action(grid, pose, "move_forward", slide=True)
+    assert grid.is_navigable_xy(pose.x, pose.y)
+    heading_y = start.y + (pose.x - start.x) * math.tan(start.yaw_rad)
+    assert pose.y > heading_y + 0.01                 # it kept moving along the wall
+    x_at_wall = pose.x
+    slid, collided = apply_action(grid, pose, "move_forward", slide=True)
+    assert collided and slid.x == pytest.approx(x_at_wall, abs=grid.cell_m / 2)
+    assert slid.y - pose.y == pytest.approx(0.25 * math.sin(start.yaw_rad), abs=0.02)
+    # Straight into the wall there is nothing to slide along: no progress.
+    head_on = Pose2D(x_at_wall, 3.0, 0.0)
+    again, collided = apply_action(grid, head_on, "move_forward", slide=True)
+    assert collided and again.x == pytest.approx(x_at_wall, abs=grid.cell_m / 2)
+    assert again.y == 3.0
+    # Without a collision, sliding changes nothing.
+    free = apply_action(grid, Pose2D(1.5, 1.5, 0.3), "move_forward", slide=True)
+    assert free == apply_action(grid, Pose2D(1.5, 1.5, 0.3), "move_forward")

@@ -201,3 +201,27 @@ def test_stalled_steps_count_from_the_last_time_the_agent_left_the_progress_radi
     visited = [geodesic_distance_xy(ep.assets.grid, ep.goal_field, x, y)
                for x, y in m.trajectory_xy_m]
     assert m.min_dtg_m == pytest.approx(min(visited))
+
+
+def test_with_allow_sliding_the_agent_slides_along_what_blocks_it():
+    from services.sim.core import SimSettings
+
+    ends = {}
+    for slide in (False, True):
+        core = make_core(settings=SimSettings(allow_sliding=slide))
+        info, _ = core.reset(episode_spec(EPISODES[0]), 50)
+        uid, t = info.episode_uid, 0
+        core.step(uid, t, Action.TURN_LEFT)               # 30° off the start heading
+        t += 1
+        collisions, poses = 0, []
+        for _ in range(30):
+            reply = core.step(uid, t, Action.MOVE_FORWARD)
+            t += 1
+            collisions += reply.collided
+            poses.append((reply.pose.x_m, reply.pose.y_m))
+        assert collisions > 0                               # it met an obstacle
+        ends[slide] = poses
+    # Without sliding the blocked agent stays put; with it, the blocked steps still move.
+    assert ends[False][-1] == ends[False][-2]
+    assert ends[True][-1] != ends[False][-1]
+    assert len(set(ends[True])) > len(set(ends[False]))

@@ -53,6 +53,7 @@ class SimSettings:
     forward_step_m: float = 0.25
     turn_angle_deg: float = 30.0
     success_distance_m: float = 0.1
+    allow_sliding: bool = False      # slide along obstacles (habitat-sim's navmesh does)
     view_point_distance_m: float = 1.0
     grid_cell_m: float = 0.05
     scene_cache_size: int = 2
@@ -218,7 +219,8 @@ class SimCore:
         s = self.settings
         new_pose, collided = apply_action(ep.assets.grid, ep.pose, action.value,
                                           forward_m=s.forward_step_m,
-                                          turn_rad=math.radians(s.turn_angle_deg))
+                                          turn_rad=math.radians(s.turn_angle_deg),
+                                          slide=s.allow_sliding)
         ep.path_length_m += math.hypot(new_pose.x - ep.pose.x, new_pose.y - ep.pose.y)
         ep.collisions += int(collided)
         ep.last_collided = collided

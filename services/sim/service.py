@@ -60,6 +60,8 @@ class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     #                                      EGL plugin: a GPU, or Mesa llvmpipe on both cores;
     #                                      2x faster here, see docs/BENCHMARKS.md)
     ground_truth_rpc: bool = True        # labelled oracle access; off for agent-only runs
+    allow_sliding: bool = False          # a blocked move_forward slides along the obstacle
+    #                                      (habitat-sim's default; hsgnav.nav.motion)
 
     def __post_init__(self) -> None:
         RenderSettings(renderer=self.renderer)  # raises naming the allowed renderers
@@ -110,7 +112,8 @@ class SimService(Service[SimConfig]):
         render = RenderSettings(renderer=config.renderer)
         # pybullet's EGL plugin allows one world per process: cache a single scene then.
         cache = 1 if config.renderer == "egl" else config.scene_cache_size
-        self.core = SimCore(self._load_scene, camera, SimSettings(scene_cache_size=cache),
+        settings = SimSettings(scene_cache_size=cache, allow_sliding=config.allow_sliding)
+        self.core = SimCore(self._load_scene, camera, settings,
                             make_world=lambda scene, cam: SimWorld(scene, cam, render))
         self._camera_info = camera_info(camera)
         self._lock = asyncio.Lock()
