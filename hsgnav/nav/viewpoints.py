@@ -127,19 +127,28 @@ def _view_points_on(grid: NavGrid, scene: Scene, obj: SceneObject, max_distance_
         return np.zeros(grid.shape, dtype=bool)
     near_m = ndimage.distance_transform_edt(~own) * grid.cell_m
     candidates = grid.navigable & (near_m <= max_distance_m + 1e-9)
-    rows, cols = np.nonzero(candidates)
-    if rows.size == 0:
+    if not candidates.any():
         return candidates
     occ = occluder_mask(grid, scene, obj, camera_height_m) & ~own
+    return cells_seeing(grid, occ, candidates, sample_points(obj, grid.cell_m / 2))
+
+
+def cells_seeing(grid: NavGrid, occ: np.ndarray, cells: np.ndarray,
+                 points) -> np.ndarray:
+    """The ``cells`` (bool mask) from whose centre the segment to at least one of
+    ``points`` ([S, 2] world xy, tried in order) avoids ``occ``."""
+    rows, cols = np.nonzero(cells)
+    out = np.zeros(grid.shape, dtype=bool)
+    if rows.size == 0:
+        return out
     xs, ys = grid.cell_centres()
     starts = np.stack([xs[0, cols], ys[rows, 0]], axis=1)
     visible = np.zeros(rows.size, dtype=bool)
-    for point in sample_points(obj, grid.cell_m / 2):
+    for point in points:
         todo = ~visible
         if not todo.any():
             break
-        visible[todo] = segments_clear(grid, occ, starts[todo], point)
-    out = np.zeros(grid.shape, dtype=bool)
+        visible[todo] = segments_clear(grid, occ, starts[todo], np.asarray(point, dtype=float))
     out[rows[visible], cols[visible]] = True
     return out
 

@@ -22,7 +22,7 @@ from hsgnav.nav.geodesic import distance_field
 from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import OCCUPIED
-from hsgnav.nav.viewpoints import segments_clear
+from hsgnav.nav.viewpoints import cells_seeing
 from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
 from services.planner.map_state import MapState
 
@@ -118,10 +118,8 @@ class FrontierAgent:
         each) is see-through, as the sim lets the camera see over furniture lower than
         itself: what is left to block the view is walls and unmapped clutter."""
         grid = state.grid
-        rows, cols = np.nonzero(cells)
-        out = np.zeros(grid.shape, dtype=bool)
-        if rows.size == 0:
-            return out
+        if not cells.any():
+            return np.zeros(grid.shape, dtype=bool)
         objects = np.zeros(grid.shape, dtype=bool)
         for other in state.objects.values():
             objects |= state.footprint_mask(other)
@@ -136,16 +134,7 @@ class FrontierAgent:
             length = float(np.linalg.norm(offset))
             points.append(corner + offset * min(1.0, grid.cell_m / 2 / length)
                           if length > 0 else corner)
-        xs, ys = grid.cell_centres()
-        starts = np.stack([xs[0, cols], ys[rows, 0]], axis=1)
-        visible = np.zeros(rows.size, dtype=bool)
-        for point in points:
-            todo = ~visible
-            if not todo.any():
-                break
-            visible[todo] = segments_clear(grid, occ, starts[todo], point)
-        out[rows[visible], cols[visible]] = True
-        return out
+        return cells_seeing(grid, occ, cells, points)
 
     # --- the decision ----------------------------------------------------------------
     def act(self, state: MapState) -> Decision:
