@@ -77,6 +77,8 @@ class FrontierAgent:
         self.m = _Memory()
         self._field: np.ndarray | None = None     # _from_agent's last field and its key
         self._field_key: tuple | None = None
+        self._occluders: np.ndarray | None = None  # _in_view's, and the update it is of
+        self._occluders_key: tuple | None = None
 
     # --- targets ---------------------------------------------------------------------
     def target_objects(self, state: MapState) -> list[ObjectInstance]:
@@ -120,12 +122,15 @@ class FrontierAgent:
         grid = state.grid
         if not cells.any():
             return np.zeros(grid.shape, dtype=bool)
-        objects = np.zeros(grid.shape, dtype=bool)
-        for other in state.objects.values():
-            objects |= state.footprint_mask(other)
-        objects |= own
-        see_through = ndimage.binary_dilation(objects, iterations=1)
-        occ = (state.states == OCCUPIED) & ~see_through
+        key = (state.step, id(state.states))
+        if self._occluders_key != key:      # once per map update (every target shares it)
+            objects = np.zeros(grid.shape, dtype=bool)
+            for other in state.objects.values():
+                objects |= state.footprint_mask(other)
+            see_through = ndimage.binary_dilation(objects, iterations=1)
+            self._occluders = (state.states == OCCUPIED) & ~see_through
+            self._occluders_key = key
+        occ = self._occluders & ~ndimage.binary_dilation(own, iterations=1)  # (any caller's)
         centre = np.asarray(obj.centroid_xyz_m[:2], dtype=float)
         points = [centre]
         for x, y in obj.footprint_xy_m or []:
