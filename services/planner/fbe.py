@@ -3,9 +3,9 @@
 The greedy baseline of the paper's Sec. 4.2 / 5.4: explore the nearest frontier (by
 geodesic distance on M_t) until an object whose stable label is the target is known, then
 go to the nearest navigable point near it from which it is in line of sight on M_t, and
-stop. Paths are FMM distance fields on the
-occupancy map inflated by the agent radius, followed with the discrete actions
-(``local_planner.FieldFollower``). It never reads ground truth: only ``MapUpdate``s.
+stop. Paths are FMM distance fields on the occupancy map inflated by the agent radius,
+followed with the discrete actions (``local_planner.FieldFollower``). It never reads
+ground truth: only ``MapUpdate``s.
 """
 
 from __future__ import annotations
