@@ -13,26 +13,23 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-from hsgnav.contracts import messages as m
-from hsgnav.nav.occupancy import FREE, OCCUPIED
-from services.planner.fbe import FbeSettings, FrontierAgent
-from services.planner.map_state import MapState
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from hsgnav.contracts import messages as m  # noqa: E402
+from hsgnav.nav.occupancy import FREE, OCCUPIED  # noqa: E402
+from services.planner.fbe import FbeSettings, FrontierAgent  # noqa: E402
+from services.planner.map_state import MapState  # noqa: E402
+from tests.test_hsg_service import obj as box  # noqa: E402  (a 0.5 m mapped box)
 
 CELL = 0.05
-
-
-def box(i: int, label: str, x: float, y: float) -> m.ObjectInstance:
-    s = 0.25
-    return m.ObjectInstance(
-        id=i, label=label, label_confidence=0.9, label_scores={label: 3.0}, n_observations=3,
-        first_seen_step=0, last_seen_step=0, centroid_xyz_m=(x, y, 0.4),
-        bbox_min_xyz_m=(x - s, y - s, 0.0), bbox_max_xyz_m=(x + s, y + s, 0.8),
-        footprint_xy_m=[(x - s, y - s), (x + s, y - s), (x + s, y + s), (x - s, y + s)],
-        color_rgb=(0.5, 0.5, 0.5), color_name="", keyframe_ids=[])
 
 
 def scene(n_objects: int) -> MapState:

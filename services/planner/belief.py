@@ -38,6 +38,14 @@ FALLBACK_PRIOR = 0.5          # a node's prior until the gateway answers
 UNEXPLORED_DESCRIPTION = "an unexplored room of the house"
 UNEXPLORED_RULES = ("complement", "reference")
 UNEXPLORED_FLOOR = 0.01       # the ``reference`` rule's least p(r_u): never ruled out
+
+
+def check_unexplored_rule(rule: str) -> None:
+    """Raise ValueError naming the allowed rules unless ``rule`` is one of them."""
+    if rule not in UNEXPLORED_RULES:
+        raise ValueError(f"unexplored_prior: must be one of {', '.join(UNEXPLORED_RULES)}, "
+                         f"got '{rule}'")
+
 EPS = 1e-6
 
 # Information gain is in map cells (5 cm): unknown cells visible from a frontier's viewpoint.

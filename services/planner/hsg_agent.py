@@ -40,8 +40,8 @@ from services.planner.belief import (
     FALLBACK_PRIOR,
     UNEXPLORED,
     UNEXPLORED_DESCRIPTION,
-    UNEXPLORED_RULES,
     belief,
+    check_unexplored_rule,
     exploration_evidence,
     ig_threshold,
 )
@@ -85,9 +85,7 @@ class HsgAgentSettings:
 class HsgAgent(FrontierAgent):
     def __init__(self, target_category: str, settings: HsgAgentSettings | None = None) -> None:
         self.hs = settings or HsgAgentSettings()
-        if self.hs.unexplored_prior not in UNEXPLORED_RULES:
-            raise ValueError(f"unexplored_prior: must be one of {', '.join(UNEXPLORED_RULES)}, "
-                             f"got '{self.hs.unexplored_prior}'")
+        check_unexplored_rule(self.hs.unexplored_prior)
         super().__init__(target_category, self.hs.fbe)
         self.view: GraphView | None = None
         self.priors: dict[str, float] = {}     # description -> the gateway's prior

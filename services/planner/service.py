@@ -37,7 +37,7 @@ from hsgnav.nav.motion import Pose2D
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError
 from hsgnav.runtime.service import Service, service_main
-from services.planner.belief import UNEXPLORED_RULES
+from services.planner.belief import check_unexplored_rule
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
 from services.planner.greedy_agent import GreedySemanticAgent
@@ -87,9 +87,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
         if self.unexplored not in ("prior", "tour", "lookahead"):
             raise ValueError("unexplored: must be prior, tour or lookahead, got "
                              f"'{self.unexplored}'")
-        if self.unexplored_prior not in UNEXPLORED_RULES:
-            raise ValueError(f"unexplored_prior: must be one of {', '.join(UNEXPLORED_RULES)}"
-                             f", got '{self.unexplored_prior}'")
+        check_unexplored_rule(self.unexplored_prior)
         if self.squeeze_radius_m < 0:
             raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
