@@ -14,6 +14,9 @@ and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last res
 and
 every run's successes and mean SPL on the episodes where that agent chose a region or a zone
 at least once, and on the others (where does the graph's lookahead act, and does it help).
+For hsg runs whose planner logs have it (``as greedy-semantic {...}``, from ``HsgAgent.
+as_greedy``): the share of its decisions that set out for the frontier greedy-semantic's
+rule picks from the same frontiers, map and priors, in all and by the kind of the choice.
 """
 
 from __future__ import annotations
@@ -27,7 +30,9 @@ import re
 import statistics
 from pathlib import Path
 
-CHOICE_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions \{.*?\}; choices (\{.*\})")
+CHOICE_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions \{.*?\}; choices (\{.*?\})")
+# hsg only (from session 9 on): per decision, whether it set out for greedy-semantic's frontier
+AS_GREEDY_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; .*; as greedy-semantic (\{.*?\})")
 LONG_WAIT = 50    # an episode that turned in place this often (no frontier to walk to)
 KINDS = ("visit_unexplored", "visit_region", "visit_zone", "visit_frontier")
 
@@ -189,6 +194,33 @@ def main(argv: list[str] | None = None) -> None:
             for label, ids in (("chose a region or zone", node),
                                ("only visit_unexplored", set(per_episode) - node)):
                 print(split_line(name, label, ids, runs))
+    agreement = {name: _logged(d, set(runs[name]), AS_GREEDY_LINE)
+                 for name, d in zip(runs, args.runs, strict=True)}
+    if any(agreement.values()):
+        print()
+        print("Decisions at which hsg set out for the frontier greedy-semantic's rule picks "
+              "from the same frontiers, map and priors:\n")
+        print("| run | episodes logged | all decisions | " + " | ".join(KINDS[:3])
+              + " | episodes with no other |")
+        print("|---|---:|---:|" + "---:|" * 3 + "---:|")
+        for name, per_episode in agreement.items():
+            if per_episode:
+                print(as_greedy_line(name, per_episode))
+
+
+def as_greedy_line(name: str, per_episode: dict[str, collections.Counter]) -> str:
+    """How often the hsg run set out for greedy-semantic's frontier, overall and by the
+    kind of its choice."""
+    total = sum(per_episode.values(), collections.Counter())
+
+    def share(kinds) -> str:
+        same = sum(total[f"{k}/same"] for k in kinds)
+        n = same + sum(total[f"{k}/different"] for k in kinds)
+        return f"{100 * same / n:.0f} % of {n}" if n else "-"
+
+    always = sum(all(k.endswith("/same") for k, v in c.items() if v) for c in per_episode.values())
+    return (f"| {name} | {len(per_episode)} | {share(KINDS)} | "
+            + " | ".join(share([k]) for k in KINDS[:3]) + f" | {always} |")
 
 
 if __name__ == "__main__":

@@ -44,7 +44,12 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
         f"{head} e2.3: 500 steps; decisions {{'explore': 430, 'wait': 50, 'squeeze': 2}}; choices "
         "{'visit_unexplored': 4}\n"
         f"{head} e9.4: 500 steps; decisions {{'explore': 480}}; choices "
-        "{'visit_zone': 4}\n")                                            # not in the run
+        "{'visit_zone': 4}\n"                                             # not in the run
+        f"{head} e1.6: 80 steps; decisions {{'explore': 60}}; choices "
+        "{'visit_unexplored': 3, 'visit_zone': 1}; as greedy-semantic "
+        "{'visit_unexplored/same': 3, 'visit_zone/different': 1}\n"
+        f"{head} e2.7: 500 steps; decisions {{'explore': 430, 'wait': 50, 'squeeze': 2}}; "
+        "choices {'visit_unexplored': 4}; as greedy-semantic {'visit_unexplored/same': 4}\n")
     load_script().main([str(tmp_path / "a")])
     out = capsys.readouterr().out
     # e1 (last line) and e2: 8 choices, 7 visit_unexplored, 1 visit_zone; e1 chose a zone
@@ -54,6 +59,9 @@ def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
     # decisions of e0, e1 (last line), e2: 14 + 60 + 482 steps, e2 waited 50 (and failed)
     assert "| a | 3 | 556 | 50 | 1 | 0 | 0 | 2 |" in out
     assert "a, wait steps: e2 50" in out
+    # e1.6 and e2.7 repeat e1.5 and e2.3 with the comparison: 7 of 8 decisions were
+    # greedy-semantic's frontier, all 7 visit_unexplored ones, not the zone; e2 had no other
+    assert "| a | 2 | 88 % of 8 | 100 % of 7 | - | 0 % of 1 | 1 |" in out
 
 
 def test_the_episodes_with_a_decision_reason_are_listed(tmp_path, capsys):

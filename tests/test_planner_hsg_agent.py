@@ -215,3 +215,23 @@ def test_frontiers_out_of_reach_do_not_draw_the_choice(monkeypatch):
     monkeypatch.setattr(HsgAgent, "_from_agent", lambda self, state: living_room_cut_off)
     agent._chosen, agent._decided_step = {2, 3}, state.step   # a choice kept from before
     assert agent._nearest(state, frontiers).id == 1            # chosen again, not None
+
+
+def test_each_decision_is_compared_with_greedy_semantics_pick(monkeypatch):
+    # armchair from the bedroom door: the prior favours the living room, the agent takes
+    # its zone's frontier 2, the nearer of the living room's two, as greedy-semantic does
+    agent, state = setup("armchair", pose_x=4.0)
+    agent.act(state)
+    assert agent.choice[0] == "visit_zone" and agent.m.frontier_id == 2
+    assert agent._greedy_pick(state, state.frontiers, agent._from_agent(state)).id == 2
+    assert agent.as_greedy == {"visit_zone/same": 1}
+    agent.act(state)                       # the choice is kept: no decision, nothing counted
+    assert agent.as_greedy == {"visit_zone/same": 1}
+    other, state = setup("armchair", pose_x=4.0)
+    far = next(f for f in state.frontiers if f.id == 3)
+    monkeypatch.setattr(other, "_greedy_pick", lambda *a, **k: far)   # as if greedy took 3
+    other.act(state)
+    assert other.m.frontier_id == 2 and other.as_greedy == {"visit_zone/different": 1}
+    greedy, gstate = greedy_setup("armchair", pose_x=4.0)
+    greedy.act(gstate)                     # greedy-semantic does not compare with itself
+    assert greedy.m.frontier_id == 2 and not greedy.as_greedy

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import logging
 
 from hsgnav.contracts.registry import channel
 from hsgnav.runner import Runner
@@ -21,7 +22,9 @@ async def _with_fbe(node):
     return sim, mapper, planner
 
 
-def test_frontier_agent_finds_the_example_targets_without_ground_truth(run):
+def test_frontier_agent_finds_the_example_targets_without_ground_truth(run, caplog):
+    caplog.set_level(logging.INFO, logger="services.planner.service")
+
     async def main():
         node = await open_node()
         sim, _, planner = await _with_fbe(node)
@@ -33,10 +36,15 @@ def test_frontier_agent_finds_the_example_targets_without_ground_truth(run):
                 assert r.map is not None and r.map.objects
             assert sim.node.counters["sim.ground_truth.requests"] == 0
             assert planner.node.counters["planner.reason.stop_at_target"] == 2
+            await planner.stop()    # the last episode's line, if its final update is late
         finally:
             await sim.stop()
             await node.close()
     run(main(), timeout_s=120)
+    # one summary line per episode (eval_stats.py reads them), the last one included
+    lines = [r.getMessage() for r in caplog.records if "steps; decisions" in r.getMessage()]
+    assert sorted(line.split(":")[0] for line in lines) == sorted(
+        f"episode {e.episode_id}.{i}" for i, e in enumerate(EPISODES, start=1)), lines
 
 
 def test_a_repeated_map_update_is_not_decided_twice(run):

@@ -14,22 +14,23 @@ is for.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from hsgnav.contracts.messages import Frontier
-from services.planner.hsg_agent import HsgAgent, HsgAgentSettings
+from services.planner.hsg_agent import GREEDY_TIE_MARGIN, HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 
 
 @dataclass(frozen=True)
 class GreedySettings:
-    tie_margin: float = 0.02    # values this close count as equal (then: nearest first)
+    tie_margin: float = GREEDY_TIE_MARGIN   # values this close count as equal (then: nearest)
 
 
 class GreedySemanticAgent(HsgAgent):
+    compare_with_greedy = False
+
     def __init__(self, target_category: str, settings: HsgAgentSettings | None = None,
                  greedy: GreedySettings | None = None) -> None:
         super().__init__(target_category, settings)
@@ -37,20 +38,11 @@ class GreedySemanticAgent(HsgAgent):
 
     def _choose(self, state: MapState, candidates: list[Frontier],
                 from_agent: np.ndarray) -> list[Frontier]:
-        view = self.view
-        assert view is not None
-        scored = []
-        for f in candidates:
-            d = self._at(state, from_agent, f.viewpoint_xy_m)
-            if math.isfinite(d):
-                scored.append((self.frontier_value(view, f), d, f))
-        if not scored:
+        best = self._greedy_pick(state, candidates, from_agent, self.gs.tie_margin)
+        if best is None:
             return []
-        top = max(v for v, _, _ in scored)
-        best = min((s for s in scored if s[0] >= top - self.gs.tie_margin),
-                   key=lambda s: (s[1], s[2].id))
-        self.choice = ("visit_frontier", str(best[2].id))
+        self.choice = ("visit_frontier", str(best.id))
         self._decided_step = state.step
         self.choice_counts["visit_frontier"] += 1
-        self._chosen = {best[2].id}
-        return [best[2]]
+        self._chosen = {best.id}
+        return [best]

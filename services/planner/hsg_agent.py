@@ -53,6 +53,9 @@ from services.planner.pouct import POUCT, LevelProblem, hierarchical_select
 from services.planner.tour import open_tour
 
 AGENT = "agent"
+# greedy-semantic's rule (greedy_agent.py): frontier values this close count as equal, and
+# the nearest of them is taken
+GREEDY_TIE_MARGIN = 0.02
 log = logging.getLogger(__name__)
 
 
@@ -83,6 +86,8 @@ class HsgAgentSettings:
 
 
 class HsgAgent(FrontierAgent):
+    compare_with_greedy = True       # count :attr:`as_greedy` (off for greedy-semantic itself)
+
     def __init__(self, target_category: str, settings: HsgAgentSettings | None = None) -> None:
         self.hs = settings or HsgAgentSettings()
         check_unexplored_rule(self.hs.unexplored_prior)
@@ -93,6 +98,10 @@ class HsgAgent(FrontierAgent):
         self._chosen: set[int] = set()
         self._decided_step = -math.inf
         self.choice_counts: collections.Counter[str] = collections.Counter()  # by kind
+        # per decision, "KIND/same" or "KIND/different" (KIND: the choice's kind): was the
+        # frontier it set out for the one greedy-semantic's rule picks from the same
+        # frontiers, map and priors
+        self.as_greedy: collections.Counter[str] = collections.Counter()
 
     @property
     def decisions(self) -> int:
@@ -127,16 +136,42 @@ class HsgAgent(FrontierAgent):
         from_agent = self._from_agent(state)
         chosen = [f for f in candidates if f.id in self._chosen]
         due = state.step - self._decided_step >= self.hs.redecide_every
-        if due or not chosen:
+        decided = due or not chosen
+        if decided:
             chosen = self._choose(state, candidates, from_agent)
         best = self._first_of_tour(state, chosen or candidates, from_agent)
         if best is None and chosen:
             # The kept choice's frontiers went out of reach as the map grew: choose again.
+            decided = True
             chosen = self._choose(state, candidates, from_agent)
             best = self._first_of_tour(state, chosen or candidates, from_agent)
         if best is not None:
             self.m.frontier_id = best.id
+            if decided and self.compare_with_greedy:
+                greedy = self._greedy_pick(state, candidates, from_agent)
+                same = greedy is not None and greedy.id == best.id
+                kind = self.choice[0] if self.choice else "none"
+                self.as_greedy[f"{kind}/{'same' if same else 'different'}"] += 1
         return best
+
+    def _greedy_pick(self, state: MapState, candidates: list[Frontier],
+                     from_agent: np.ndarray, tie_margin: float = GREEDY_TIE_MARGIN
+                     ) -> Frontier | None:
+        """greedy-semantic's choice (VLFM's rule, :mod:`.greedy_agent`): of the reachable
+        ``candidates``, the nearest (geodesic on M_t; then the lower id) of those whose
+        :meth:`frontier_value` is within ``tie_margin`` of the best; None if none is
+        reachable."""
+        assert self.view is not None
+        scored = []
+        for f in candidates:
+            d = self._at(state, from_agent, f.viewpoint_xy_m)
+            if math.isfinite(d):
+                scored.append((self.frontier_value(self.view, f), d, f))
+        if not scored:
+            return None
+        top = max(v for v, _, _ in scored)
+        return min((s for s in scored if s[0] >= top - tie_margin),
+                   key=lambda s: (s[1], s[2].id))[2]
 
     def _choose(self, state: MapState, candidates: list[Frontier],
                 from_agent: np.ndarray) -> list[Frontier]:

@@ -133,6 +133,24 @@ class PlannerService(Service[PlannerConfig]):
                               message.episode_uid, message.step)
                 await self._safe_action(message)
 
+    async def stop(self) -> None:
+        # The last episode's closing update can arrive after the runner has stopped us.
+        if self._episode_uid is not None and self._reasons:
+            self._log_episode(self._last_step + 1, " (at shutdown)")
+        await super().stop()
+
+    def _log_episode(self, steps: int, note: str = "") -> None:
+        """The episode's one INFO line: its decision reasons and, for the graph agents, its
+        choices (benchmarks/eval_stats.py reads them)."""
+        choices = ""
+        if isinstance(self._fbe, HsgAgent):
+            choices = f"; choices {dict(self._fbe.choice_counts.most_common())}"
+            if self._fbe.compare_with_greedy:
+                choices += f"; as greedy-semantic {dict(sorted(self._fbe.as_greedy.items()))}"
+        log.info("episode %s: %d steps; decisions %s%s%s", self._episode_uid, steps,
+                 dict(self._reasons.most_common()), choices, note)
+        self._reasons.clear()
+
     async def _safe_action(self, message) -> None:
         """Answer a step whose decision failed with ``turn_left`` (lockstep: an unanswered
         step would stall the episode until the runner's timeout)."""
@@ -157,11 +175,7 @@ class PlannerService(Service[PlannerConfig]):
     async def _on_input(self, message: Observation | MapUpdate) -> None:
         if message.done:
             if message.episode_uid == self._episode_uid and self._reasons:
-                choices = (f"; choices {dict(self._fbe.choice_counts.most_common())}"
-                           if isinstance(self._fbe, HsgAgent) else "")
-                log.info("episode %s: %d steps; decisions %s%s", message.episode_uid,
-                         message.step, dict(self._reasons.most_common()), choices)
-                self._reasons.clear()
+                self._log_episode(message.step)
             return
         new = self._is_new_step(message.episode_uid, message.step)
         if new is None:
