@@ -3,20 +3,28 @@
     python benchmarks/eval_stats.py RUN_DIR [RUN_DIR ...]
 
 For each run (``OUT/NAME`` with ``episodes.jsonl``): the median wall time per step and
-that of the episodes that used the whole step budget (min, median, max). For each pair of
-runs, on their common episodes: how many succeed in both, only in the first, only in the
-second, and whether every metric but the episode uid is identical (the determinism check
-of two runs of one configuration). For the graph agents, the choices of their planners'
-logs (``OUT/logs/NAME/w*/planner.log``, one INFO line per episode): how many of them were
-visit(r_u), visit(region), visit(zone) or visit(frontier), in all and per episode; the
-``wait`` decisions of every agent (turning in place because no frontier can be walked to)
-and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last resort);
-and
-every run's successes and mean SPL on the episodes where that agent chose a region or a zone
-at least once, and on the others (where does the graph's lookahead act, and does it help).
-For hsg runs whose planner logs have it (``as greedy-semantic {...}``, from ``HsgAgent.
-as_greedy``): the share of its decisions that set out for the frontier greedy-semantic's
-rule picks from the same frontiers, map and priors, in all and by the kind of the choice.
+that of the episodes that used the whole step budget (min, median, max).
+
+For each pair of runs, on their common episodes: how many succeed in both, only in the
+first, only in the second; whether every metric but the episode uid is identical (the
+determinism check of two runs of one configuration); and the SR difference that this many
+pairs with this discordance would detect with 80 % power (:func:`detectable_sr_pp`).
+
+For the graph agents, from their planners' logs (``OUT/logs/NAME/w*/planner.log``, one
+INFO line per episode):
+
+- how many choices were visit(r_u), visit(region), visit(zone) or visit(frontier), in all
+  and per episode;
+- every run's successes and mean SPL on the episodes where that agent chose a region or a
+  zone at least once, and on the others (where does the graph's lookahead act, and does
+  it help);
+- for hsg runs whose logs have it (``as greedy-semantic {...}``, ``HsgAgent.as_greedy``):
+  the share of its decisions that set out for the frontier greedy-semantic's rule picks
+  from the same frontiers, map and priors, in all and by the kind of the choice.
+
+For every agent: its ``wait`` decisions (turning in place because no frontier can be
+walked to) and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last
+resort).
 """
 
 from __future__ import annotations
@@ -74,7 +82,20 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
                 == {k: v for k, v in rb[e]["metrics"].items() if k not in strip})
 
     identical = sum(same(e) for e in common)
-    return f"| {a} | {b} | {len(common)} | {both} | {only_a} | {only_b} | {identical} |"
+    return (f"| {a} | {b} | {len(common)} | {both} | {only_a} | {only_b} | {identical} | "
+            f"{detectable_sr_pp(len(common), only_a, only_b)} |")
+
+
+def detectable_sr_pp(n: int, only_a: int, only_b: int) -> str:
+    """The SR difference (pp) that n paired episodes with this discordance detect with 80 %
+    power at the 5 % level (two-sided): (1.96 + 0.84) x the standard error of the mean
+    per-episode difference (+1, -1 or 0). A difference well below it is not going to show
+    in intervals like the report's, whatever its sign."""
+    if n < 2:
+        return "-"
+    mean = (only_a - only_b) / n
+    var = ((only_a + only_b) / n - mean ** 2) * n / (n - 1)
+    return f"{100 * 2.80 * (max(var, 0.0) / n) ** 0.5:.1f}"
 
 
 DECISION_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions (\{.*?\})")
@@ -146,8 +167,9 @@ def main(argv: list[str] | None = None) -> None:
         print(wall_line(name, rows))
     if len(runs) > 1:
         print()
-        print("| run A | run B | common | both succeed | only A | only B | identical metrics |")
-        print("|---|---|---:|---:|---:|---:|---:|")
+        print("| run A | run B | common | both succeed | only A | only B | identical metrics "
+              "| detectable ΔSR pp (80 % power) |")
+        print("|---|---|---:|---:|---:|---:|---:|---:|")
         for (a, ra), (b, rb) in itertools.combinations(runs.items(), 2):
             print(pair_line(a, ra, b, rb))
     reasons = {name: decisions(d, set(runs[name])) for name, d in zip(runs, args.runs,

@@ -1,4 +1,5 @@
-"""benchmarks/eval_stats.py: wall times per run, and paired success counts per pair."""
+"""benchmarks/eval_stats.py: wall times per run, paired success counts per pair and the
+SR difference they can detect."""
 
 from __future__ import annotations
 
@@ -26,7 +27,9 @@ def test_pairs_count_shared_and_own_successes_and_identical_episodes(tmp_path, c
     out = capsys.readouterr().out
     # 3 common episodes: e0 succeeds in both, e1 only in a; only e2 is identical (write_run
     # makes fbe's e0 walk twice as far); e3 is in b only.
-    assert "| a | b | 3 | 1 | 1 | 0 | 1 |" in out
+    # detectable: one discordant pair of 3, mean 1/3, sample variance (1/3 - 1/9) * 3/2 = 1/3,
+    # standard error 1/3, times 2.80 = 93.3 pp
+    assert "| a | b | 3 | 1 | 1 | 0 | 1 | 93.3 |" in out
     assert out.splitlines()[2].startswith("| a | 3 |")
 
 
