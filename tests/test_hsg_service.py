@@ -77,6 +77,33 @@ async def next_graph(sub, *, step=None, described=False, timeout_s=10.0):
             return graph
 
 
+def test_the_last_episode_gets_its_picture_when_its_closing_update_comes_too_late(
+        run, tmp_path):
+    # picture_every 0 (the evaluation's setting) draws at the episode's end only; the runner
+    # may stop the service before the closing update of its last episode arrives
+    async def main():
+        node = await open_node()
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, picture_every=0,
+                                              describe=False)
+        try:
+            await pub.put(update("e1", 0, OBJECTS, full=True))
+            await next_graph(graphs, step=0)
+            await pub.put(update("e1", 1, [], done=True))
+            await next_graph(graphs, step=1)
+            await asyncio.sleep(0.5)
+            first = tmp_path / "hsg" / "e1" / "graph.png"
+            assert first.stat().st_size > 10_000          # drawn at its end, as before
+            await pub.put(update("e2", 0, OBJECTS, full=True))
+            await next_graph(graphs, step=0)
+            await asyncio.sleep(0.2)
+            assert not (tmp_path / "hsg" / "e2" / "graph.png").exists()
+        finally:
+            await hsg.stop()
+            await node.close()
+        assert (tmp_path / "hsg" / "e2" / "graph.png").stat().st_size > 10_000
+    run(main(), timeout_s=60)
+
+
 def test_map_updates_in_a_graph_out_then_captions_and_summaries(run, tmp_path):
     async def main():
         node = await open_node()

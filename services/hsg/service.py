@@ -144,6 +144,10 @@ class HsgService(Service[HsgConfig]):
         self.version = 0
         self._updates_since = 0
         self._rebuilds = 0
+        # the newest rebuild of the episode when its picture is not drawn yet (picture_every
+        # 0 draws at the episode's end only): drawn at shutdown, since the closing update of
+        # a pipeline's last episode can arrive after the runner has stopped the service
+        self._undrawn: tuple[MapUpdate, HsgState] | None = None
         self._text_vectors: dict[str, np.ndarray] = {}
         self._embedding_task: asyncio.Task | None = None
         self._describing: dict[str, asyncio.Task] = {}
@@ -162,6 +166,9 @@ class HsgService(Service[HsgConfig]):
         for task in [*self._describing.values(), self._embedding_task, self._republish_task]:
             if task is not None:
                 task.cancel()
+        if self._undrawn is not None:
+            update, state = self._undrawn
+            await self._draw(update, state, final=True)
         self._close_recording()
 
     def _close_recording(self) -> None:
@@ -210,6 +217,7 @@ class HsgService(Service[HsgConfig]):
         self.version = 0
         self._updates_since = 0
         self._rebuilds = 0
+        self._undrawn = None
         restored = self._restore(uid) if resume else None
         if restored:
             log.info("episode %s: resumed from %s (version %d)", uid, restored,
@@ -237,16 +245,18 @@ class HsgService(Service[HsgConfig]):
             self._describe(state)
         await self._draw(update, state)
 
-    async def _draw(self, update: MapUpdate, state: HsgState) -> None:
+    async def _draw(self, update: MapUpdate, state: HsgState, final: bool = False) -> None:
         """The PNG and the .rrd of this rebuild, in a worker thread (never before the
-        snapshot is out)."""
+        snapshot is out); ``final``: the picture only, of a rebuild drawn at shutdown."""
         folder = self._episode_dir(update.episode_uid)
         if folder is None or not (self.config.picture or self.config.recording):
             return
-        self._rebuilds += 1
+        if not final:
+            self._rebuilds += 1
         every = self.config.picture_every
         picture = self.config.picture and (
-            update.done or (every > 0 and (self._rebuilds - 1) % every == 0))
+            final or update.done or (every > 0 and (self._rebuilds - 1) % every == 0))
+        self._undrawn = None if picture or not self.config.picture else (update, state)
         if not picture and not self.config.recording:
             return
         grid = update.occupancy.to_numpy()
@@ -261,7 +271,7 @@ class HsgService(Service[HsgConfig]):
 
                 save_hsg_png(folder / "graph.png", grid, update.origin_xy_m, update.cell_m,
                              state, by="both")
-            if self._recording is not None:
+            if self._recording is not None and not final:
                 self._recording.log(grid, update.origin_xy_m, update.cell_m, state)
 
         await asyncio.to_thread(draw)
