@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import json
 import re
 from collections.abc import Mapping, Sequence
@@ -51,6 +52,7 @@ from hsgnav.metrics import (
     wilson_ci95,
 )
 from hsgnav.report import format_stat, markdown_table
+from hsgnav.runtime.config import COMMON_KEYS
 
 BASELINE_AGENTS = ("fbe", "greedy-semantic")
 CURVE_KEYS = ("horizon", "levels")
@@ -220,10 +222,38 @@ def _settings_text(settings: Mapping[str, Any]) -> str:
     return ", ".join(f"{k}={v}" for k, v in sorted(settings.items())) or "-"
 
 
+@functools.cache
+def _planner_defaults() -> dict[str, Any]:
+    """The planner's own defaults of the agent keys (``PlannerConfig``): a run that leaves
+    a key out ran with its default, so ``{}`` and ``{horizon: 3}`` are the same setting."""
+    from services.planner.service import PlannerConfig  # lazy: the planner's dependencies
+
+    config = PlannerConfig()
+    return {k: getattr(config, k) for k in PlannerConfig.__struct_fields__
+            if k not in COMMON_KEYS and k != "agent"}
+
+
+def _comparable(value: Any) -> str:
+    """``"2"``, ``2`` and ``2.0`` alike, ``"false"`` and ``False`` alike (settings from the
+    command line are strings, the defaults are typed)."""
+    text = str(value).strip().lower()
+    try:
+        return repr(float(text))
+    except ValueError:
+        return text
+
+
 def _settings_diff(run: Run, ref: Run) -> str:
+    """The settings in which two runs of one agent differ, each key that either leaves out
+    taken at the planner's default (``-`` for a key with no default)."""
+    defaults = _planner_defaults()
+
+    def value(r: Run, key: str) -> Any:
+        return r.settings.get(key, defaults.get(key, "-"))
+
     keys = sorted(set(run.settings) | set(ref.settings))
-    parts = [f"{k}={run.settings.get(k, '-')}" for k in keys
-             if run.settings.get(k, "-") != ref.settings.get(k, "-")]
+    parts = [f"{k}={value(run, k)}" for k in keys
+             if _comparable(value(run, k)) != _comparable(value(ref, k))]
     if run.detector != ref.detector:
         parts.insert(0, f"detector={run.detector}")
     return ", ".join(parts)

@@ -221,6 +221,27 @@ def test_reference_and_runs_from_elsewhere_cut_to_the_same_episodes(tmp_path):
         write_eval_report(long_dir, reference="nope")
 
 
+def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
+    """The main evaluation's hsg run names no setting; an ablation names them all. ``{}``
+    is horizon 3, levels 2 and evidence on, so H = 0 differs in one setting and the
+    named-out default run is the same setting (session 9 lost l2h0 from Table 3 this way)."""
+    write_run(tmp_path, "hsg", "hsg", {}, {"e0": "success", "e1": "success"})
+    write_run(tmp_path, "l2h0", "hsg", {"planner.levels": "2", "planner.horizon": "0"},
+              {"e0": "never", "e1": "success"})
+    write_run(tmp_path, "l2h3", "hsg", {"levels": "2", "horizon": "3", "evidence": "true"},
+              {"e0": "success", "e1": "success"})
+    write_run(tmp_path, "noev", "hsg", {"evidence": "false"}, {"e0": "success", "e1": "never"})
+    write_run(tmp_path, "l1h0", "hsg", {"levels": 1, "horizon": 0}, {"e0": "never", "e1": "never"})
+    assert main([str(tmp_path), "--reference", "hsg"]) == 0
+    table3 = section((tmp_path / "report.md").read_text(), "Table 3")
+    assert table_rows(table3, "l2h0")[0][1] == "horizon=0"
+    assert table_rows(table3, "l2h0")[0][7].startswith("-50.0")
+    assert table_rows(table3, "l2h3")[0][1] == "(same)"
+    assert table_rows(table3, "noev")[0][1] == "evidence=false"
+    assert table_rows(table3, "l1h0") == []        # two settings: the curve's
+    assert "1 hsg run(s) that differ in more settings are left out" in table3
+
+
 def test_irregular_service_events_are_listed_per_run_and_normal_traffic_is_not(tmp_path):
     write_run(tmp_path, "fbe", "fbe", {}, {"e0": "success"},
               counters={"planner": {"planner.reason.explore": 40, "sim.step.requests": 41},
