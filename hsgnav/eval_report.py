@@ -84,6 +84,7 @@ class Run:
     episodes: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     # service -> counter -> count, from run.json; None: not recorded (an older run)
     service_counters: Mapping[str, Mapping[str, int]] | None = None
+    commit: str | None = None          # run.json's code commit; None: not recorded
 
     def irregular(self) -> dict[str, int]:
         """``service: counter`` -> count of the :data:`IRREGULAR` counters above 0."""
@@ -127,7 +128,8 @@ def load_run(run_dir: Path) -> Run:
                settings=_bare_planner_keys(meta.get("settings") or {}),
                metrics=tuple(metrics),
                errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
-               episodes=episodes, service_counters=meta.get("service_counters"))
+               episodes=episodes, service_counters=meta.get("service_counters"),
+               commit=meta.get("commit"))
 
 
 def load_runs(out_dir: Path) -> list[Run]:
@@ -147,7 +149,7 @@ def restrict(run: Run, episode_ids: set[str]) -> Run:
                episode_ids=tuple(keep),
                error_list=tuple(x for x in run.error_list if x[0] in episode_ids),
                episodes={e: v for e, v in run.episodes.items() if e in episode_ids},
-               service_counters=run.service_counters)
+               service_counters=run.service_counters, commit=run.commit)
 
 
 # --- statistics --------------------------------------------------------------------------
@@ -487,9 +489,9 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
         path.write_text("\n".join(lines), encoding="utf-8")
         return path
     run_rows = [(r.name, r.agent, r.detector, _settings_text(r.settings),
-                 str(len(r.episode_ids)), str(r.errors)) for r in runs]
+                 str(len(r.episode_ids)), str(r.errors), r.commit or "-") for r in runs]
     lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
-                                             "episodes", "errors"), run_rows), ""]
+                                             "episodes", "errors", "commit"), run_rows), ""]
     lines += ["## Table 1: results", "",
               "Means with 95 % intervals (Wilson score for SR, the normal approximation for "
               "the others), episodes with metrics only.",

@@ -21,10 +21,10 @@ running is reported as an error and the run goes on.
 
 Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``
 (``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
-from the episodes it finished; ``run.json`` has every service's counters, summed over the
-run's pipelines, as ``service_counters``: what :mod:`hsgnav.eval_report` lists as
-irregular events, e.g. a bounded wait that ran out, says a result may depend on the
-machine's load),
+from the episodes it finished; ``run.json`` has the code's commit (``code_version``) and
+every service's counters, summed over the run's pipelines, as ``service_counters``: what
+:mod:`hsgnav.eval_report` lists as irregular events, e.g. a bounded wait that ran out,
+says a result may depend on the machine's load),
 service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
 (``OUT/report.md`` and its figures) over every run in ``OUT``.
 """
@@ -36,6 +36,7 @@ import json
 import logging
 import os
 import re
+import subprocess
 import sys
 import time
 from collections.abc import Sequence
@@ -53,6 +54,22 @@ PROCESS_ENV = {"sim": "SIM", "mapper": "MAPPER", "hsg": "HSG", "planner": "PLANN
                "vlm_gateway": "VLM_GATEWAY"}
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 MAX_RESTARTS = 3
+
+
+def code_version() -> str | None:
+    """The commit of the code that runs, ``+dirty`` when the checkout has uncommitted
+    changes to tracked files; None outside a git checkout. ``run.json`` records it, so a
+    table can say which code made it."""
+    root = Path(__file__).resolve().parent.parent
+    try:
+        head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                              capture_output=True, text=True, timeout=10, check=True)
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain",
+                                "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10, check=True)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
 
 
 class RunSpecError(ValueError):
@@ -383,6 +400,7 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     summary = write_results(run_dir, spec.name, results)
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
+         "commit": code_version(),
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
          # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
          # wall times add up across invocations

@@ -10,6 +10,7 @@ import pytest
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
 from hsgnav.eval_report import load_run
+from hsgnav.evaluation import code_version
 from tests.conftest import DATA
 
 
@@ -92,6 +93,7 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     assert sum(m["steps"] for m in first) > 40        # they did explore
     meta = json.loads((out / "a" / "run.json").read_text())
     assert meta["agent"] == "hsg"
+    assert meta["commit"] == code_version()          # which code made these numbers
     # Every service's counters, and none of the events that would make a run load-dependent.
     counters = meta["service_counters"]
     assert set(counters) == {"sim", "mapper", "vlm_gateway", "hsg", "planner"}

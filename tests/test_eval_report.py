@@ -33,10 +33,12 @@ def outcome(ep: str, kind: str, path_factor: float = 1.0) -> dict:
 
 def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, str],
               errors: tuple[str, ...] = (), old: tuple[str, ...] = (),
-              counters: dict | None = None) -> None:
+              counters: dict | None = None, commit: str | None = None) -> None:
     d = root / name
     d.mkdir()
     meta = {"name": name, "agent": agent, "detector": "noisy", "settings": settings}
+    if commit is not None:
+        meta["commit"] = commit
     if counters is not None:
         meta["service_counters"] = counters
     (d / "run.json").write_text(json.dumps(meta))
@@ -225,7 +227,8 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
     """The main evaluation's hsg run names no setting; an ablation names them all. ``{}``
     is horizon 3, levels 2 and evidence on, so H = 0 differs in one setting and the
     named-out default run is the same setting (session 9 lost l2h0 from Table 3 this way)."""
-    write_run(tmp_path, "hsg", "hsg", {}, {"e0": "success", "e1": "success"})
+    write_run(tmp_path, "hsg", "hsg", {}, {"e0": "success", "e1": "success"},
+              commit="0123456789ab")
     write_run(tmp_path, "l2h0", "hsg", {"planner.levels": "2", "planner.horizon": "0"},
               {"e0": "never", "e1": "success"})
     write_run(tmp_path, "l2h3", "hsg", {"levels": "2", "horizon": "3", "evidence": "true"},
@@ -233,7 +236,11 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
     write_run(tmp_path, "noev", "hsg", {"evidence": "false"}, {"e0": "success", "e1": "never"})
     write_run(tmp_path, "l1h0", "hsg", {"levels": 1, "horizon": 0}, {"e0": "never", "e1": "never"})
     assert main([str(tmp_path), "--reference", "hsg"]) == 0
-    table3 = section((tmp_path / "report.md").read_text(), "Table 3")
+    report = (tmp_path / "report.md").read_text()
+    runs = section(report, "Runs")
+    assert table_rows(runs, "hsg")[0][-1] == "0123456789ab"     # run.json's commit
+    assert table_rows(runs, "l2h0")[0][-1] == "-"               # an older run: none
+    table3 = section(report, "Table 3")
     assert table_rows(table3, "l2h0")[0][1] == "horizon=0"
     assert table_rows(table3, "l2h0")[0][7].startswith("-50.0")
     assert table_rows(table3, "l2h3")[0][1] == "(same)"

@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import subprocess
+from pathlib import Path
+
 import pytest
 
+from hsgnav import evaluation
 from hsgnav.episodes.model import Episode
-from hsgnav.evaluation import RunSpecError, check_run, deal_by_scene, long_episodes, parse_run
+from hsgnav.evaluation import (
+    RunSpecError,
+    check_run,
+    code_version,
+    deal_by_scene,
+    long_episodes,
+    parse_run,
+)
 
 
 def test_a_run_is_an_agent_with_planner_or_service_keys():
@@ -67,3 +78,20 @@ def test_the_belief_planner_constants_are_run_keys_and_bad_values_are_refused():
     with pytest.raises(RunSpecError, match="unexplored_prior: must be one of complement, "
                                            "reference, got 'median'"):
         check_run(parse_run("hsg:unexplored_prior=median"), {})
+
+
+def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
+    """``run.json``'s ``commit``: the short hash of HEAD (+dirty), None without git."""
+    root = Path(evaluation.__file__).resolve().parent.parent
+    head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
+                          capture_output=True, text=True)
+    if head.returncode == 0:
+        version = code_version()
+        assert version is not None
+        assert version.removesuffix("+dirty") == head.stdout.strip()
+
+    def no_git(*args, **kwargs):
+        raise FileNotFoundError("git")
+
+    monkeypatch.setattr(evaluation.subprocess, "run", no_git)
+    assert code_version() is None

@@ -1,0 +1,114 @@
+"""Keep finished ``hsgnav eval`` runs in the repository, small enough to commit.
+
+    python benchmarks/archive_runs.py RUN_DIR [RUN_DIR ...] --out benchmarks/results/SET
+        [--commit HASH]
+
+An evaluation's output lives under ``runs/``, which git ignores and a fresh checkout does
+not have, so a later session could not pair its runs with an earlier one's episode by
+episode. This copies what the tables are made from, in the layout ``hsgnav eval`` writes,
+so ``python -m hsgnav.eval_report OUT`` and ``benchmarks/eval_stats.py OUT/NAME`` work on
+the copy as on the original:
+
+- ``OUT/NAME/run.json`` as it is (``--commit`` fills in ``commit`` for a run made before
+  ``run.json`` recorded it, and says so in ``commit_source``);
+- ``OUT/NAME/episodes.jsonl`` without the per-step trajectories (about four fifths of the
+  size; the pictures are drawn from them, no table is);
+- ``OUT/logs/NAME/w0/planner.log``: the planner's one summary line per episode
+  (decisions, the graph agents' choices, ``as greedy-semantic``) from every worker's log,
+  in the order ``eval_stats.py`` reads them, so the last line of an episode still counts.
+
+A run that has not finished (no ``episodes.jsonl``) is refused, and nothing is written
+for any run of the call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import re
+import sys
+from pathlib import Path
+
+SUMMARY_LINE = re.compile(r" services\.planner\.service: episode \S+: \d+ steps; decisions ")
+DROPPED = ("trajectory_xy_m",)
+
+
+class ArchiveError(ValueError):
+    """A run directory that cannot be archived (unfinished, or not a run)."""
+
+
+def check_run_dir(run_dir: Path) -> None:
+    if not (run_dir / "run.json").is_file():
+        raise ArchiveError(f"{run_dir}: no run.json (not an hsgnav eval run directory)")
+    if not (run_dir / "episodes.jsonl").is_file():
+        raise ArchiveError(f"{run_dir}: no episodes.jsonl (the run has not finished; "
+                           "finish it with hsgnav eval --resume)")
+
+
+def archived_episodes(text: str) -> str:
+    out = []
+    for i, line in enumerate(text.splitlines()):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise ArchiveError(f"episodes.jsonl line {i + 1}: not JSON ({exc})") from exc
+        for key in DROPPED:
+            (row.get("metrics") or {}).pop(key, None)
+        out.append(json.dumps(row, sort_keys=True) + "\n")
+    return "".join(out)
+
+
+def summary_lines(run_dir: Path) -> str:
+    lines = []
+    for log in sorted((run_dir.parent / "logs" / run_dir.name).glob("w*/planner.log")):
+        lines += [line for line in log.read_text(encoding="utf-8", errors="replace")
+                  .splitlines() if SUMMARY_LINE.search(line)]
+    return "".join(line + "\n" for line in lines)
+
+
+def archive(run_dirs: list[Path], out: Path, commit: str | None = None) -> list[Path]:
+    """Copy each run to ``out/<its directory name>``; returns the new run directories."""
+    for d in run_dirs:
+        check_run_dir(d)
+    made = []
+    for d in run_dirs:
+        meta = json.loads((d / "run.json").read_text(encoding="utf-8"))
+        if commit and not meta.get("commit"):
+            meta["commit"] = commit
+            meta["commit_source"] = "given to archive_runs.py (run.json had none)"
+        episodes = archived_episodes((d / "episodes.jsonl").read_text(encoding="utf-8"))
+        target = out / d.name
+        target.mkdir(parents=True, exist_ok=True)
+        (target / "run.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n",
+                                         encoding="utf-8")
+        (target / "episodes.jsonl").write_text(episodes, encoding="utf-8")
+        log = summary_lines(d)
+        if log:
+            log_dir = out / "logs" / d.name / "w0"
+            log_dir.mkdir(parents=True, exist_ok=True)
+            (log_dir / "planner.log").write_text(log, encoding="utf-8")
+        made.append(target)
+    return made
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--commit", help="the code's commit, for runs whose run.json has none")
+    args = parser.parse_args(argv)
+    try:
+        made = archive(args.run_dirs, args.out, args.commit)
+    except ArchiveError as exc:
+        print(f"archive_runs: {exc}", file=sys.stderr)
+        return 2
+    for d in made:
+        size = sum(f.stat().st_size for f in d.iterdir())
+        print(f"{d}: {size / 1000:.0f} kB")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,75 @@
+"""benchmarks/archive_runs.py: a committed copy of finished runs gives the same tables."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+from hsgnav.eval_report import load_run, paired_differences
+from tests.test_eval_report import write_run
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def fake_runs(root: Path) -> None:
+    write_run(root, "a", "hsg", {"horizon": "0"}, {"e0": "success", "e1": "never"})
+    write_run(root, "b", "greedy-semantic", {}, {"e0": "success", "e1": "success"},
+              commit="0123456789ab")
+    head = "2026-12-18 00:05:08,968 INFO services.planner.service: episode"
+    for worker, text in (("w0", f"{head} e0.1: 27 steps; decisions {{'explore': 14}}; "
+                                "choices {'visit_zone': 2}\nDEBUG noise\n"),
+                         ("w1", f"{head} e1.2: 500 steps; decisions {{'explore': 480}}; "
+                                "choices {'visit_unexplored': 5}\n")):
+        log = root / "logs" / "a" / worker
+        log.mkdir(parents=True)
+        (log / "planner.log").write_text(text)
+    path = root / "a" / "episodes.jsonl"       # a trajectory, as hsgnav eval writes it
+    rows = [json.loads(x) for x in path.read_text().splitlines()]
+    rows[0]["metrics"]["trajectory_xy_m"] = [[0.0, 0.0], [0.25, 0.0]]
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+
+
+def test_the_archive_keeps_the_tables_and_drops_the_trajectories(tmp_path, capsys):
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    fake_runs(src)
+    script = load_script("archive_runs")
+    assert script.main([str(src / "a"), str(src / "b"), "--out", str(out),
+                        "--commit", "fedcba987654"]) == 0
+    a, b = load_run(out / "a"), load_run(out / "b")
+    assert a.metrics[0].trajectory_xy_m == []
+    assert load_run(src / "a").metrics[0].trajectory_xy_m != []
+    assert [m.success for m in a.metrics] == [True, False]
+    assert paired_differences(a, b) == paired_differences(load_run(src / "a"),
+                                                          load_run(src / "b"))
+    assert (a.commit, b.commit) == ("fedcba987654", "0123456789ab")   # b had its own
+    assert "commit_source" in json.loads((out / "a" / "run.json").read_text())
+    log = (out / "logs" / "a" / "w0" / "planner.log").read_text().splitlines()
+    assert len(log) == 2 and "e0.1" in log[0] and "e1.2" in log[1]   # w0's, then w1's
+    capsys.readouterr()
+    stats = load_script("eval_stats")
+    stats.main([str(src / "a")])
+    original = capsys.readouterr().out
+    stats.main([str(out / "a")])
+    assert capsys.readouterr().out == original.replace(str(src), str(out))
+    # both workers' lines were read: 7 choices, 2 of them zones (e0 in w0, e1 in w1)
+    assert "| a | 2 | 7 | 71 % | 0 % | 29 % | 0 % | 1 |" in original
+
+
+def test_an_unfinished_run_is_refused_and_nothing_is_written(tmp_path, capsys):
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    fake_runs(src)
+    (src / "a" / "episodes.jsonl").rename(src / "a" / "episodes.partial.jsonl")
+    assert load_script("archive_runs").main([str(src / "b"), str(src / "a"),
+                                             "--out", str(out)]) == 2
+    assert "a: no episodes.jsonl (the run has not finished" in capsys.readouterr().err
+    assert not out.exists()
