@@ -20,7 +20,7 @@ import json
 import logging
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hsgnav.evaluation import AGENT_SERVICES  # which services each agent needs
@@ -34,13 +34,31 @@ DEMO_SEED = 0
 
 # --- data ---------------------------------------------------------------------------------
 
+def _span(kind: type) -> Callable[[str], tuple]:
+    """An argparse type for ``MIN-MAX`` (or one value for both)."""
+    def parse(text: str) -> tuple:
+        lo, sep, hi = text.partition("-")
+        try:
+            return kind(lo), kind(hi if sep else lo)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"expected MIN-MAX or one value, got {text!r}") from None
+    return parse
+
+
 def cmd_scenes_generate(args: argparse.Namespace) -> int:
-    from hsgnav.scene.generator import generate_houses
+    from hsgnav.scene.generator import HouseSize, generate_houses
     from hsgnav.scene.model import save_scene
 
+    try:
+        given = {"rooms": args.rooms, "area_m2": args.area_m2}
+        size = HouseSize(**{k: v for k, v in given.items() if v is not None})
+    except ValueError as exc:
+        print(f"hsgnav scenes generate: {exc}", file=sys.stderr)
+        return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for scene in generate_houses(args.count, args.seed, prefix=args.prefix):
+    for scene in generate_houses(args.count, args.seed, prefix=args.prefix, size=size):
         save_scene(scene, out / f"{scene.id}.scene.json")
         print(f"wrote {out / f'{scene.id}.scene.json'} ({len(scene.rooms)} rooms, "
               f"{len(scene.objects)} objects)")
@@ -338,6 +356,11 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--out", required=True)
     gen.add_argument("--prefix", default="house")
+    gen.add_argument("--rooms", type=_span(int), metavar="MIN-MAX",
+                     help="rooms per house, drawn uniformly (default 4-12)")
+    gen.add_argument("--area-m2", type=_span(float), metavar="MIN-MAX",
+                     help="floor area the house is clipped to (default 55-240; each room "
+                     "draws 10-18 m2 before the clip)")
     gen.set_defaults(func=cmd_scenes_generate)
     show = scenes.add_parser("show", help="top-down PNG of a scene file")
     show.add_argument("scene")

@@ -37,6 +37,20 @@ def test_same_seed_gives_byte_identical_houses_and_episodes(tmp_path):
     assert long_share >= 1 / 3
 
 
+def test_scenes_generate_takes_a_house_size_and_refuses_a_bad_one(tmp_path, capsys):
+    assert main(["scenes", "generate", "--count", "1", "--seed", "3", "--rooms", "14-16",
+                 "--area-m2", "220-300", "--out", str(tmp_path)]) == 0
+    scene = json.loads((tmp_path / "house_0000.scene.json").read_text())
+    assert 14 <= len(scene["rooms"]) <= 16
+    assert main(["scenes", "generate", "--count", "1", "--seed", "3", "--rooms", "9-5",
+                 "--out", str(tmp_path / "bad")]) == 2
+    assert "rooms must be" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
+    with pytest.raises(SystemExit):
+        main(["scenes", "generate", "--count", "1", "--seed", "3", "--rooms", "many",
+              "--out", str(tmp_path)])
+
+
 def test_scenes_show_writes_a_png(tmp_path):
     out = tmp_path / "two_rooms.png"
     assert main(["scenes", "show", str(DATA / "two_rooms.scene.json"), "--out", str(out)]) == 0

@@ -15,7 +15,7 @@ import pytest
 from scipy import ndimage
 
 from hsgnav.scene.catalogue import CATEGORIES, expected_categories
-from hsgnav.scene.generator import generate_house, generate_houses
+from hsgnav.scene.generator import HouseSize, generate_house, generate_houses
 from hsgnav.scene.model import Scene, SceneObject, Wall, parse_scene, scene_to_dict
 from hsgnav.scene.topdown import TopDownCanvas, render_scene_topdown, save_scene_topdown
 
@@ -25,9 +25,17 @@ ROBOT_RADIUS_M = 0.18
 N_HOUSES = 20
 
 
+BIG = HouseSize(rooms=(14, 20), area_m2=(200.0, 400.0))
+
+
 @pytest.fixture(scope="module")
 def houses() -> list[Scene]:
     return generate_houses(N_HOUSES, seed=2024)
+
+
+@pytest.fixture(scope="module")
+def big_houses() -> list[Scene]:
+    return generate_houses(4, seed=2024, size=BIG)
 
 
 # --- geometry read from the file -------------------------------------------------------
@@ -253,6 +261,10 @@ def test_scenes_round_trip_through_the_file_format(houses):
 def test_every_room_is_navigable_and_reachable_from_every_other(houses):
     """Walls and footprints inflated by the robot radius leave one free component that
     holds at least 1 m2 of every room."""
+    assert_every_room_is_reachable(houses)
+
+
+def assert_every_room_is_reachable(houses: list[Scene]) -> None:
     cell_m2 = CELL_M ** 2
     for scene in houses:
         raster = Raster(scene)
@@ -266,6 +278,29 @@ def test_every_room_is_navigable_and_reachable_from_every_other(houses):
         for room, mask in zip(scene.rooms, rooms, strict=True):
             area = np.count_nonzero(mask & (labels == biggest)) * cell_m2
             assert area >= 1.0, (scene.id, room.id, room.type, area)
+
+
+# --- house size ------------------------------------------------------------------------
+
+def test_a_bigger_house_size_keeps_every_promise_but_the_default_size(big_houses):
+    assert [scene_to_dict(s) for s in generate_houses(2, seed=2024, size=HouseSize())] == \
+        [scene_to_dict(s) for s in generate_houses(2, seed=2024)]
+    for scene in big_houses:
+        assert BIG.rooms[0] <= len(scene.rooms) <= BIG.rooms[1], scene.id
+        area = sum(shoelace_m2(r.polygon) for r in scene.rooms)
+        assert BIG.area_m2[0] - 5 <= area <= BIG.area_m2[1] + 5, (scene.id, area)
+        types = Counter(r.type for r in scene.rooms)
+        assert types["living_room"] == types["kitchen"] == 1, types
+        assert scene_to_dict(parse_scene(scene_to_dict(scene))) == scene_to_dict(scene)
+    assert_every_room_is_reachable(big_houses)
+
+
+@pytest.mark.parametrize(("rooms", "area", "says"), [
+    ((5, 4), (55.0, 240.0), "rooms"), ((0, 4), (55.0, 240.0), "rooms"),
+    ((4, 12), (240.0, 55.0), "area_m2"), ((30, 40), (55.0, 100.0), "too small")])
+def test_an_impossible_house_size_is_refused_by_name(rooms, area, says):
+    with pytest.raises(ValueError, match=says):
+        HouseSize(rooms=rooms, area_m2=area)
 
 
 # --- pictures --------------------------------------------------------------------------

@@ -30,7 +30,7 @@ from hsgnav.scene.model import Room, Scene, SceneObject, Vec2, Vec3, Wall
 GRID_M = 0.05  # every wall and room corner lies on this grid
 WALL_THICKNESS_M = 0.1
 WALL_HEIGHT_M = 2.5
-ROOM_COUNT = (4, 12)
+ROOM_COUNT = (4, 12)  # the default size; HouseSize makes bigger (or smaller) houses
 HOUSE_AREA_M2 = (55.0, 240.0)  # inside the 50-250 m2 promise, leaving room for snapping
 ROOM_AREA_M2 = (10.0, 18.0)  # per room, before the house area is clipped
 MIN_ROOM_SIDE_M = 2.2
@@ -101,6 +101,26 @@ class Doorway:
 
 
 @dataclass(frozen=True)
+class HouseSize:
+    """How many rooms a house has and the floor area it is clipped to, both drawn
+    uniformly per house. The default is the 4-12 room, 55-240 m2 house of every
+    benchmark so far; a bigger size gives longer episodes (more rooms to search)."""
+
+    rooms: tuple[int, int] = ROOM_COUNT
+    area_m2: tuple[float, float] = HOUSE_AREA_M2
+
+    def __post_init__(self) -> None:
+        (r_lo, r_hi), (a_lo, a_hi) = self.rooms, self.area_m2
+        if not 1 <= r_lo <= r_hi:
+            raise ValueError(f"house size: rooms must be 1 <= min <= max, got {self.rooms}")
+        if not 0 < a_lo <= a_hi:
+            raise ValueError(f"house size: area_m2 must be 0 < min <= max, got {self.area_m2}")
+        if a_hi < r_hi * MIN_ROOM_SIDE_M ** 2 * 1.5:
+            raise ValueError(f"house size: {a_hi} m2 is too small for {r_hi} rooms of at "
+                             f"least {MIN_ROOM_SIDE_M} m a side; raise area_m2's maximum")
+
+
+@dataclass(frozen=True)
 class Layout:
     rects: tuple[Rect, ...]
     types: tuple[str, ...]
@@ -141,9 +161,10 @@ def _bsp(rng: np.random.Generator, rect: Rect, n_rooms: int) -> list[Rect]:
     return leaves
 
 
-def _house_rects(rng: np.random.Generator, n_rooms: int) -> tuple[list[Rect], int | None]:
+def _house_rects(rng: np.random.Generator, n_rooms: int,
+                 area_m2: tuple[float, float]) -> tuple[list[Rect], int | None]:
     """Room rectangles of one house and the index of its hallway (None without one)."""
-    area = float(np.clip(n_rooms * rng.uniform(*ROOM_AREA_M2), *HOUSE_AREA_M2))
+    area = float(np.clip(n_rooms * rng.uniform(*ROOM_AREA_M2), *area_m2))
     aspect = float(rng.uniform(1.0, 1.7))
     width = _snap(math.sqrt(area * aspect))
     depth = _snap(area / width)
@@ -191,6 +212,9 @@ def _room_types(rng: np.random.Generator, n_rooms: int) -> list[str]:
             "laundry": 1}
     while len(types) < n_rooms:
         options = [t for t in _EXTRA_TYPES if types.count(t) < caps[t]]
+        if not options:  # only houses above the default size get here: one more of each
+            caps = {t: c + 1 for t, c in caps.items()}
+            continue
         weights = np.array([_EXTRA_TYPES[t] for t in options])
         types.append(options[int(rng.choice(len(options), p=weights / weights.sum()))])
     return types
@@ -277,11 +301,11 @@ def _doorway(rng: np.random.Generator, edge: tuple) -> Doorway:
     return Doorway((i, j), axis, coord, start, round(start + width, 3))
 
 
-def plan_layout(rng: np.random.Generator) -> Layout:
+def plan_layout(rng: np.random.Generator, size: HouseSize = HouseSize()) -> Layout:
     """Rooms, their types and doorways; retried until every room can be reached."""
-    n_rooms = int(rng.integers(ROOM_COUNT[0], ROOM_COUNT[1] + 1))
+    n_rooms = int(rng.integers(size.rooms[0], size.rooms[1] + 1))
     for _ in range(200):
-        rects, hall = _house_rects(rng, n_rooms)
+        rects, hall = _house_rects(rng, n_rooms, size.area_m2)
         if len(rects) != n_rooms:  # the cuts ran out of space: draw another house shape
             continue
         rects = _reorient(rng, rects)
@@ -726,10 +750,10 @@ def _rooms_doorways(layout: Layout, index: int) -> list[Doorway]:
 
 # --- public ----------------------------------------------------------------------------
 
-def generate_house(seed: int, house_id: str) -> Scene:
-    """A furnished house, the same for the same seed on every machine."""
+def generate_house(seed: int, house_id: str, size: HouseSize = HouseSize()) -> Scene:
+    """A furnished house, the same for the same seed and size on every machine."""
     rng = np.random.default_rng(seed)
-    layout = plan_layout(rng)
+    layout = plan_layout(rng, size)
     rooms = tuple(Room(f"r{i}", t, r.polygon())
                   for i, (r, t) in enumerate(zip(layout.rects, layout.types, strict=True)))
     objects: list[SceneObject] = []
@@ -747,7 +771,8 @@ def house_seeds(count: int, seed: int) -> list[int]:
             for s in np.random.SeedSequence(seed).spawn(count)]
 
 
-def generate_houses(count: int, seed: int, prefix: str = "house") -> list[Scene]:
+def generate_houses(count: int, seed: int, prefix: str = "house",
+                    size: HouseSize = HouseSize()) -> list[Scene]:
     """``count`` houses with ids ``{prefix}_0000``, ``{prefix}_0001``, ..."""
-    return [generate_house(s, f"{prefix}_{i:04d}")
+    return [generate_house(s, f"{prefix}_{i:04d}", size)
             for i, s in enumerate(house_seeds(count, seed))]
