@@ -53,8 +53,8 @@ from services.planner.pouct import POUCT, LevelProblem, hierarchical_select
 from services.planner.tour import open_tour
 
 AGENT = "agent"
-# greedy-semantic's rule (greedy_agent.py): frontier values this close count as equal, and
-# the nearest of them is taken
+# frontier values this close count as equal: greedy-semantic (greedy_agent.py) takes the
+# nearest of them, and visit(r_u)'s "prior" tour visits all of them (unexplored_margin)
 GREEDY_TIE_MARGIN = 0.02
 log = logging.getLogger(__name__)
 
@@ -76,7 +76,7 @@ class HsgAgentSettings:
     # "lookahead" = POUCT once more, over the frontiers grouped by the zone they border
     # (:meth:`HsgAgent._lookahead`; experimental, see docs/BENCHMARKS.md)
     unexplored: str = "prior"
-    unexplored_margin: float = 0.02
+    unexplored_margin: float = GREEDY_TIE_MARGIN  # greedy-semantic's ties, one concept
     # r_u's prior (belief.py): "complement" = 1 - the best explored prior; "reference" = the
     # gateway's prior of UNEXPLORED_DESCRIPTION, which also values the frontiers near no node
     unexplored_prior: str = "complement"
