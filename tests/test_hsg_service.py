@@ -167,6 +167,7 @@ def test_a_gateway_that_never_answers_does_not_delay_the_graph(run, tmp_path):
             # 0.5 s of embedding wait and 0.5 s of description wait at most
             assert time.monotonic() - start < 2.5
             assert hsg.node.counters.get("hsg.descriptions_late", 0) >= 1
+            assert hsg.node.counters.get("hsg.embeddings_late", 0) == 1  # irregular events
             zones = [n for n in graph.nodes if n.layer == "zone"]
             assert zones and all(z.description_source == "composed" for z in zones)
             assert all(z.description.startswith("zone with") for z in zones)

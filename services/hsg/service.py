@@ -297,6 +297,8 @@ class HsgService(Service[HsgConfig]):
             self._embedding_task = asyncio.ensure_future(self._fetch_embeddings(missing))
         if self._embedding_task is not None and not self._embedding_task.done():
             await asyncio.wait({self._embedding_task}, timeout=self.config.embed_wait_s)
+            if not self._embedding_task.done():  # this rebuild goes on without them
+                self.node.count("hsg.embeddings_late")
         for obj in objects:
             vector = self._text_vectors.get(object_description(obj))
             if vector is not None:
