@@ -85,6 +85,8 @@ class Run:
     # service -> counter -> count, from run.json; None: not recorded (an older run)
     service_counters: Mapping[str, Mapping[str, int]] | None = None
     commit: str | None = None          # run.json's code commit; None: not recorded
+    # package -> version (hsgnav.evaluation.environment); None: not recorded
+    environment: Mapping[str, str] | None = None
 
     def irregular(self) -> dict[str, int]:
         """``service: counter`` -> count of the :data:`IRREGULAR` counters above 0."""
@@ -129,7 +131,7 @@ def load_run(run_dir: Path) -> Run:
                metrics=tuple(metrics),
                errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
                episodes=episodes, service_counters=meta.get("service_counters"),
-               commit=meta.get("commit"))
+               commit=meta.get("commit"), environment=meta.get("environment"))
 
 
 def load_runs(out_dir: Path) -> list[Run]:
@@ -149,7 +151,8 @@ def restrict(run: Run, episode_ids: set[str]) -> Run:
                episode_ids=tuple(keep),
                error_list=tuple(x for x in run.error_list if x[0] in episode_ids),
                episodes={e: v for e, v in run.episodes.items() if e in episode_ids},
-               service_counters=run.service_counters, commit=run.commit)
+               service_counters=run.service_counters, commit=run.commit,
+               environment=run.environment)
 
 
 # --- statistics --------------------------------------------------------------------------
@@ -454,6 +457,24 @@ def _errors_section(runs: Sequence[Run]) -> list[str]:
     return lines + [""]
 
 
+def _environment_section(runs: Sequence[Run]) -> list[str]:
+    """The packages whose versions differ between the runs that recorded them (nothing
+    when they agree): such runs are not the same experiment even at one commit."""
+    recorded = [r for r in runs if r.environment is not None]
+    names = sorted({k for r in recorded for k in r.environment})
+    differ = [k for k in names if len({r.environment.get(k, "-") for r in recorded}) > 1]
+    missing = [r.name for r in runs if r.environment is None]
+    if not differ:
+        return []
+    lines = ["## Environments differ", "",
+             "These runs were made with different package versions (`environment` in "
+             "`run.json`), so a difference between them may come from a dependency, not "
+             "from the agents." + (f" Not recorded: {', '.join(missing)}." if missing else ""),
+             ""]
+    rows = [(r.name, *(r.environment.get(k, "-") for k in differ)) for r in recorded]
+    return lines + [markdown_table(("run", *differ), rows), ""]
+
+
 def _irregular_section(runs: Sequence[Run]) -> list[str]:
     lines = ["## Irregular service events", "",
              "What the services counted besides their normal traffic, summed over each "
@@ -513,6 +534,7 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
     plot_failures(out_dir / "failures.png", runs)
     lines += ["![Failure categories per run](failures.png)", ""]
     lines += _irregular_section(runs)
+    lines += _environment_section(runs)
     lines += _errors_section(runs)
     path = out_dir / "report.md"
     path.write_text("\n".join(lines), encoding="utf-8")

@@ -32,9 +32,11 @@ service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_rep
 from __future__ import annotations
 
 import asyncio
+import importlib.metadata
 import json
 import logging
 import os
+import platform
 import re
 import subprocess
 import sys
@@ -70,6 +72,28 @@ def code_version() -> str | None:
     except (OSError, subprocess.SubprocessError):
         return None
     return head.stdout.strip() + ("+dirty" if dirty.stdout.strip() else "")
+
+
+# The installed packages whose versions can move an evaluation's numbers: geometry (FMM,
+# scipy), clustering (scikit-learn), rendering (pybullet), image coding (OpenCV), the tour
+# (elkai), the wire (msgspec, Zenoh) and the MiniLM prior. pyproject.toml bounds them from
+# below only, so a fresh .venv takes the newest release.
+NUMERIC_PACKAGES = ("numpy", "scipy", "scikit-fmm", "scikit-learn", "networkx", "elkai",
+                    "pybullet", "opencv-python-headless", "msgspec", "eclipse-zenoh",
+                    "sentence-transformers", "torch")
+
+
+def environment() -> dict[str, str]:
+    """Python's version and the version of each installed :data:`NUMERIC_PACKAGES`;
+    ``run.json`` records it beside the commit, since the same commit on another release of
+    a dependency need not give the same episodes."""
+    versions = {"python": platform.python_version()}
+    for name in NUMERIC_PACKAGES:
+        try:
+            versions[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            continue
+    return versions
 
 
 class RunSpecError(ValueError):
@@ -400,7 +424,7 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     summary = write_results(run_dir, spec.name, results)
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
-         "commit": code_version(),
+         "commit": code_version(), "environment": environment(),
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
          # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
          # wall times add up across invocations

@@ -10,7 +10,7 @@ import pytest
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
 from hsgnav.eval_report import load_run
-from hsgnav.evaluation import code_version
+from hsgnav.evaluation import code_version, environment
 from tests.conftest import DATA
 
 
@@ -108,6 +108,7 @@ def test_two_runs_of_the_hsg_agent_give_identical_episodes_and_one_report(tmp_pa
     meta = json.loads((out / "a" / "run.json").read_text())
     assert meta["agent"] == "hsg"
     assert meta["commit"] == code_version()          # which code made these numbers
+    assert meta["environment"]["numpy"] == environment()["numpy"]  # and which libraries
     # Every service's counters, and none of the events that would make a run load-dependent.
     counters = meta["service_counters"]
     assert set(counters) == {"sim", "mapper", "vlm_gateway", "hsg", "planner"}

@@ -33,12 +33,15 @@ def outcome(ep: str, kind: str, path_factor: float = 1.0) -> dict:
 
 def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, str],
               errors: tuple[str, ...] = (), old: tuple[str, ...] = (),
-              counters: dict | None = None, commit: str | None = None) -> None:
+              counters: dict | None = None, commit: str | None = None,
+              environment: dict | None = None) -> None:
     d = root / name
     d.mkdir()
     meta = {"name": name, "agent": agent, "detector": "noisy", "settings": settings}
     if commit is not None:
         meta["commit"] = commit
+    if environment is not None:
+        meta["environment"] = environment
     if counters is not None:
         meta["service_counters"] = counters
     (d / "run.json").write_text(json.dumps(meta))
@@ -247,6 +250,22 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
     assert table_rows(table3, "noev")[0][1] == "evidence=false"
     assert table_rows(table3, "l1h0") == []        # two settings: the curve's
     assert "1 hsg run(s) that differ in more settings are left out" in table3
+
+
+def test_runs_on_different_package_versions_are_flagged(tmp_path):
+    same = {"python": "3.11.9", "numpy": "2.4.6", "scikit-fmm": "2025.6.23"}
+    write_run(tmp_path, "a", "hsg", {}, {"e0": "success"}, environment=same)
+    write_run(tmp_path, "b", "greedy-semantic", {}, {"e0": "success"}, environment=same)
+    assert main([str(tmp_path)]) == 0
+    assert "## Environments differ" not in (tmp_path / "report.md").read_text()
+    write_run(tmp_path, "c", "fbe", {}, {"e0": "never"}, environment={**same, "numpy": "2.5.5"})
+    write_run(tmp_path, "d", "oracle", {}, {"e0": "success"})          # an older run
+    assert main([str(tmp_path)]) == 0
+    env = section((tmp_path / "report.md").read_text(), "Environments differ")
+    assert "Not recorded: d." in env
+    assert [row[:2] for row in (table_rows(env, n)[0] for n in "abc")] == \
+        [["a", "2.4.6"], ["b", "2.4.6"], ["c", "2.5.5"]]
+    assert "scikit-fmm" not in env                  # the same everywhere: not listed
 
 
 def test_irregular_service_events_are_listed_per_run_and_normal_traffic_is_not(tmp_path):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import platform
 import subprocess
 from pathlib import Path
 
@@ -78,6 +79,16 @@ def test_the_belief_planner_constants_are_run_keys_and_bad_values_are_refused():
     with pytest.raises(RunSpecError, match="unexplored_prior: must be one of complement, "
                                            "reference, got 'median'"):
         check_run(parse_run("hsg:unexplored_prior=median"), {})
+
+
+def test_environment_names_python_and_the_installed_numeric_packages():
+    import numpy
+    import scipy
+
+    env = evaluation.environment()
+    assert env["python"] == platform.python_version()
+    assert env["numpy"] == numpy.__version__ and env["scipy"] == scipy.__version__
+    assert set(env) <= {"python", *evaluation.NUMERIC_PACKAGES}
 
 
 def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
