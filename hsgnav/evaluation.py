@@ -93,7 +93,36 @@ def environment() -> dict[str, str]:
             versions[name] = importlib.metadata.version(name)
         except importlib.metadata.PackageNotFoundError:
             continue
+    versions.update(_machine())
     return versions
+
+
+def _machine() -> dict[str, str]:
+    """The CPU model and the BLAS kernels numpy and scipy picked for it: OpenBLAS chooses
+    its kernels per CPU at run time, so one wheel can round differently on two machines."""
+    out = {}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as f:
+            model = next((line.split(":", 1)[1].strip() for line in f
+                          if line.startswith("model name")), "")
+        if model:
+            out["cpu"] = model
+    except OSError:
+        pass
+    try:
+        import numpy  # noqa: F401 - loads the BLAS libraries threadpoolctl lists
+        import scipy.linalg  # noqa: F401
+        import threadpoolctl  # a scikit-learn dependency
+
+        libs = threadpoolctl.threadpool_info()
+    except Exception:  # noqa: BLE001 - optional diagnostics only
+        return out
+    blas = sorted({f"{lib.get('internal_api')} {lib.get('version')} "
+                   f"{lib.get('architecture', '')}".strip()
+                   for lib in libs if lib.get("user_api") == "blas"})
+    if blas:
+        out["blas"] = "; ".join(blas)
+    return out
 
 
 class RunSpecError(ValueError):

@@ -88,7 +88,8 @@ def test_environment_names_python_and_the_installed_numeric_packages():
     env = evaluation.environment()
     assert env["python"] == platform.python_version()
     assert env["numpy"] == numpy.__version__ and env["scipy"] == scipy.__version__
-    assert set(env) <= {"python", *evaluation.NUMERIC_PACKAGES}
+    assert set(env) <= {"python", "cpu", "blas", *evaluation.NUMERIC_PACKAGES}
+    assert "openblas" in env.get("blas", "openblas")   # the kernels numpy picked, if known
 
 
 def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
