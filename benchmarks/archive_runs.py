@@ -1,7 +1,7 @@
 """Keep finished ``hsgnav eval`` runs in the repository, small enough to commit.
 
     python benchmarks/archive_runs.py RUN_DIR [RUN_DIR ...] --out benchmarks/results/SET
-        [--commit HASH]
+        [--commit HASH] [--this-environment]
 
 An evaluation's output lives under ``runs/``, which git ignores and a fresh checkout does
 not have, so a later session could not pair its runs with an earlier one's episode by
@@ -10,7 +10,10 @@ so ``python -m hsgnav.eval_report OUT`` and ``benchmarks/eval_stats.py OUT/NAME`
 the copy as on the original:
 
 - ``OUT/NAME/run.json`` as it is (``--commit`` fills in ``commit`` for a run made before
-  ``run.json`` recorded it, and says so in ``commit_source``);
+  ``run.json`` recorded it, and says so in ``commit_source``; ``--this-environment`` fills
+  in ``environment`` likewise with this interpreter's, for a run made before run.json
+  recorded it, from the same ``.venv`` on the same machine, and says so in
+  ``environment_source``);
 - ``OUT/NAME/episodes.jsonl`` without the per-step trajectories (about four fifths of the
   size; the pictures are drawn from them, no table is);
 - ``OUT/logs/NAME/w0/planner.log``: the planner's one summary line per episode
@@ -68,7 +71,8 @@ def summary_lines(run_dir: Path) -> str:
     return "".join(line + "\n" for line in lines)
 
 
-def archive(run_dirs: list[Path], out: Path, commit: str | None = None) -> list[Path]:
+def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
+            this_environment: bool = False) -> list[Path]:
     """Copy each run to ``out/<its directory name>``; returns the new run directories."""
     for d in run_dirs:
         check_run_dir(d)
@@ -78,6 +82,12 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None) -> list[
         if commit and not meta.get("commit"):
             meta["commit"] = commit
             meta["commit_source"] = "given to archive_runs.py (run.json had none)"
+        if this_environment and not meta.get("environment"):
+            from hsgnav.evaluation import environment
+
+            meta["environment"] = environment()
+            meta["environment_source"] = ("archive_runs.py's interpreter, said to be the "
+                                          "run's (run.json had none)")
         episodes = archived_episodes((d / "episodes.jsonl").read_text(encoding="utf-8"))
         target = out / d.name
         target.mkdir(parents=True, exist_ok=True)
@@ -98,9 +108,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("run_dirs", nargs="+", type=Path, metavar="RUN_DIR")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--commit", help="the code's commit, for runs whose run.json has none")
+    parser.add_argument("--this-environment", action="store_true",
+                        help="record this interpreter's package versions for runs whose "
+                        "run.json has none (only from the .venv and machine that made them)")
     args = parser.parse_args(argv)
     try:
-        made = archive(args.run_dirs, args.out, args.commit)
+        made = archive(args.run_dirs, args.out, args.commit, args.this_environment)
     except ArchiveError as exc:
         print(f"archive_runs: {exc}", file=sys.stderr)
         return 2

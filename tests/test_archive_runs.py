@@ -6,6 +6,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
+
 from hsgnav.eval_report import load_run, paired_differences
 from tests.test_eval_report import write_run
 
@@ -43,7 +45,7 @@ def test_the_archive_keeps_the_tables_and_drops_the_trajectories(tmp_path, capsy
     fake_runs(src)
     script = load_script("archive_runs")
     assert script.main([str(src / "a"), str(src / "b"), "--out", str(out),
-                        "--commit", "fedcba987654"]) == 0
+                        "--commit", "fedcba987654", "--this-environment"]) == 0
     a, b = load_run(out / "a"), load_run(out / "b")
     assert a.metrics[0].trajectory_xy_m == []
     assert load_run(src / "a").metrics[0].trajectory_xy_m != []
@@ -51,7 +53,9 @@ def test_the_archive_keeps_the_tables_and_drops_the_trajectories(tmp_path, capsy
     assert paired_differences(a, b) == paired_differences(load_run(src / "a"),
                                                           load_run(src / "b"))
     assert (a.commit, b.commit) == ("fedcba987654", "0123456789ab")   # b had its own
-    assert "commit_source" in json.loads((out / "a" / "run.json").read_text())
+    meta = json.loads((out / "a" / "run.json").read_text())
+    assert "commit_source" in meta and "environment_source" in meta
+    assert meta["environment"]["numpy"] == a.environment["numpy"] == np.__version__
     log = (out / "logs" / "a" / "w0" / "planner.log").read_text().splitlines()
     assert len(log) == 2 and "e0.1" in log[0] and "e1.2" in log[1]   # w0's, then w1's
     capsys.readouterr()
