@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The issue-6 evaluation: 24 generated houses (seed 200) x 10 ObjectNav episodes, noisy
 # detection, offline prior, 320x240, through the real services over Zenoh.
-#   benchmarks/bench_eval.sh [OUT_DIR] [main|long|all] [WORKERS]
+#   benchmarks/bench_eval.sh [OUT_DIR] [main|long|all|big] [WORKERS]
 # main: hsg, fbe, greedy-semantic and oracle on all 240 episodes (Tab. 1)
+# big:  bigger houses (12 x 12-20 rooms, 200-400 m2, seed 500, 10 episodes each) into
+#       OUT_DIR/../big500: hsg, greedy-semantic and fbe on the first 60 with d0 > 10 m
 # long: on the first 60 episodes with d0 > 10 m, one set of runs for both the ablations
 #       (Tab. 3: full, H = 0, levels 1, no evidence) and the level x horizon curve (Fig. 4:
 #       levels {1, 2} x horizon {0..5}). full = l2h3 (the defaults), H = 0 = l2h0 and
@@ -19,6 +21,18 @@ what="${2:-all}"
 workers="${3:-1}"
 export HSGNAV_SIM__WIDTH_PX=320 HSGNAV_SIM__HEIGHT_PX=240
 hsgnav=.venv/bin/hsgnav
+if [[ $what == big ]]; then
+  big="$(dirname "$out")/big500"
+  [ -d "$big/scenes" ] || $hsgnav scenes generate --count 12 --seed 500 --rooms 12-20 \
+      --area-m2 200-400 --out "$big/scenes"
+  [ -f "$big/objectnav120.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
+      --per-scene 10 --seed 500 --out "$big/objectnav120.json.gz"
+  $hsgnav eval --episodes "$big/objectnav120.json.gz" --scenes "$big/scenes" \
+      --workers "$workers" --no-progress --long-only --limit 60 \
+      --run hsg=hsg --run greedy-semantic=greedy-semantic --run fbe=fbe "${@:4}" \
+      --out "$big/long"
+  exit 0
+fi
 episodes="$out/objectnav240.json.gz"
 [ -d "$out/scenes" ] || $hsgnav scenes generate --count 24 --seed 200 --out "$out/scenes"
 [ -f "$episodes" ] || $hsgnav episodes generate --scenes "$out/scenes" --per-scene 10 \
