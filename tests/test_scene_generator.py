@@ -296,7 +296,7 @@ def test_a_bigger_house_size_keeps_every_promise_but_the_default_size(big_houses
 
 
 @pytest.mark.parametrize(("rooms", "area", "says"), [
-    ((5, 4), (55.0, 240.0), "rooms"), ((0, 4), (55.0, 240.0), "rooms"),
+    ((5, 4), (55.0, 240.0), "rooms"), ((1, 4), (55.0, 240.0), "rooms"),
     ((4, 12), (240.0, 55.0), "area_m2"), ((30, 40), (55.0, 100.0), "too small")])
 def test_an_impossible_house_size_is_refused_by_name(rooms, area, says):
     with pytest.raises(ValueError, match=says):

@@ -111,8 +111,8 @@ class HouseSize:
 
     def __post_init__(self) -> None:
         (r_lo, r_hi), (a_lo, a_hi) = self.rooms, self.area_m2
-        if not 1 <= r_lo <= r_hi:
-            raise ValueError(f"house size: rooms must be 1 <= min <= max, got {self.rooms}")
+        if not 2 <= r_lo <= r_hi:  # one room would be an empty living room (no doorway)
+            raise ValueError(f"house size: rooms must be 2 <= min <= max, got {self.rooms}")
         if not 0 < a_lo <= a_hi:
             raise ValueError(f"house size: area_m2 must be 0 < min <= max, got {self.area_m2}")
         if a_hi < r_hi * MIN_ROOM_SIDE_M ** 2 * 1.5:
