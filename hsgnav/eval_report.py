@@ -467,9 +467,10 @@ def _environment_section(runs: Sequence[Run]) -> list[str]:
     if not differ:
         return []
     lines = ["## Environments differ", "",
-             "These runs were made with different package versions (`environment` in "
-             "`run.json`), so a difference between them may come from a dependency, not "
-             "from the agents." + (f" Not recorded: {', '.join(missing)}." if missing else ""),
+             "These runs were made with different package versions or on different CPUs "
+             "(`environment` in `run.json`), so a difference between them may come from "
+             "the environment, not from the agents."
+             + (f" Not recorded: {', '.join(missing)}." if missing else ""),
              ""]
     rows = [(r.name, *(r.environment.get(k, "-") for k in differ)) for r in recorded]
     return lines + [markdown_table(("run", *differ), rows), ""]

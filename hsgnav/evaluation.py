@@ -32,6 +32,7 @@ service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_rep
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import importlib.metadata
 import json
 import logging
@@ -101,14 +102,11 @@ def _machine() -> dict[str, str]:
     """The CPU model and the BLAS kernels numpy and scipy picked for it: OpenBLAS chooses
     its kernels per CPU at run time, so one wheel can round differently on two machines."""
     out = {}
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as f:
-            model = next((line.split(":", 1)[1].strip() for line in f
-                          if line.startswith("model name")), "")
+    with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8") as f:
+        model = next((line.split(":", 1)[1].strip() for line in f
+                      if line.startswith("model name")), "")
         if model:
             out["cpu"] = model
-    except OSError:
-        pass
     try:
         import numpy  # noqa: F401 - loads the BLAS libraries threadpoolctl lists
         import scipy.linalg  # noqa: F401

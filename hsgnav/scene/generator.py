@@ -104,7 +104,8 @@ class Doorway:
 class HouseSize:
     """How many rooms a house has and the floor area it is clipped to, both drawn
     uniformly per house. The default is the 4-12 room, 55-240 m2 house of every
-    benchmark so far; a bigger size gives longer episodes (more rooms to search)."""
+    benchmark so far; a bigger size gives the agent more rooms to search (the episodes'
+    start-to-goal distances grow little: docs/BENCHMARKS.md, "Bigger houses")."""
 
     rooms: tuple[int, int] = ROOM_COUNT
     area_m2: tuple[float, float] = HOUSE_AREA_M2
