@@ -81,7 +81,7 @@ def code_version() -> str | None:
 # below only, so a fresh .venv takes the newest release.
 NUMERIC_PACKAGES = ("numpy", "scipy", "scikit-fmm", "scikit-learn", "networkx", "elkai",
                     "pybullet", "opencv-python-headless", "msgspec", "eclipse-zenoh",
-                    "sentence-transformers", "torch")
+                    "sentence-transformers", "transformers", "torch")
 
 
 def environment() -> dict[str, str]:

@@ -23,9 +23,17 @@ def pins() -> dict[str, str]:
     return out
 
 
+MINILM_EXTRA = {"sentence-transformers", "transformers", "tokenizers"}
+
+
 def test_the_installed_releases_are_the_pinned_ones():
     for name, version in pins().items():
-        assert importlib.metadata.version(name) == version, name
+        try:
+            installed = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            assert name in MINILM_EXTRA, f"{name} is pinned but not installed"
+            continue        # a .venv without the minilm extra (./dev test installs it)
+        assert installed == version, name
 
 
 def test_every_package_that_moves_the_numbers_is_pinned_somewhere():
@@ -34,6 +42,6 @@ def test_every_package_that_moves_the_numbers_is_pinned_somewhere():
     torch_on_the_dev_command_line = {"torch"}        # ./dev's TORCH_PIN
     free = set(NUMERIC_PACKAGES) - set(pins()) - pinned_in_pyproject \
         - torch_on_the_dev_command_line
-    assert free == {"sentence-transformers"}, free   # bounded below in pyproject only
+    assert free == set(), free
     assert "-c constraints.txt" in (ROOT / "dev").read_text()
     assert "-c constraints.txt" in (ROOT / "Dockerfile").read_text()
