@@ -21,8 +21,9 @@ running is reported as an error and the run goes on.
 
 Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``
 (``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
-from the episodes it finished; ``run.json`` has the code's commit (``code_version``) and
-every service's counters, summed over the run's pipelines, as ``service_counters``: what
+from the episodes it finished; ``run.json`` has the code's commit (``code_version``), the
+package versions and CPU (``environment``) and every service's counters, summed over
+the run's pipelines, as ``service_counters``: what
 :mod:`hsgnav.eval_report` lists as irregular events, e.g. a bounded wait that ran out,
 says a result may depend on the machine's load),
 service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
@@ -77,8 +78,8 @@ def code_version() -> str | None:
 
 # The installed packages whose versions can move an evaluation's numbers: geometry (FMM,
 # scipy), clustering (scikit-learn), rendering (pybullet), image coding (OpenCV), the tour
-# (elkai), the wire (msgspec, Zenoh) and the MiniLM prior. pyproject.toml bounds them from
-# below only, so a fresh .venv takes the newest release.
+# (elkai), the wire (msgspec, Zenoh) and the MiniLM prior. pyproject.toml bounds most of
+# them from below only; ./dev pins them through constraints.txt (tests/test_install.py).
 NUMERIC_PACKAGES = ("numpy", "scipy", "scikit-fmm", "scikit-learn", "networkx", "elkai",
                     "pybullet", "opencv-python-headless", "msgspec", "eclipse-zenoh",
                     "sentence-transformers", "transformers", "torch")
