@@ -83,22 +83,40 @@ def scene_files(scenes_dir: Path) -> list[Path]:
     return files
 
 
-def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int) -> int:
-    from hsgnav.episodes.generate import generate_episodes
+def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int,
+                          min_d0_m: float | None = None) -> int:
+    """Episodes for every scene of ``scenes_dir`` into ``out``; returns how many. A scene
+    without a valid start (none at ``min_d0_m`` or more) gets none, and is named on
+    stderr; with no episode at all nothing is written (ValueError)."""
+    from hsgnav.episodes.generate import MIN_D0_M, check_min_d0, generate_episodes
     from hsgnav.episodes.model import save_episodes
     from hsgnav.scene.model import load_scene
 
+    floor = MIN_D0_M if min_d0_m is None else min_d0_m
+    check_min_d0(floor)
     episodes = []
     for i, path in enumerate(scene_files(scenes_dir)):
         scene = load_scene(path)
-        episodes += generate_episodes(scene, count=per_scene, seed=seed + i)
+        some = generate_episodes(scene, count=per_scene, seed=seed + i, min_d0_m=floor)
+        if not some:
+            print(f"{scene.id}: no start with d0 >= {floor} m to a reachable target; "
+                  "no episodes", file=sys.stderr)
+        episodes += some
+    if not episodes:
+        raise ValueError(f"no episodes: no scene of {scenes_dir} has a start with "
+                         f"d0 >= {floor} m to a reachable target")
     out.parent.mkdir(parents=True, exist_ok=True)
     save_episodes(episodes, out)
     return len(episodes)
 
 
 def cmd_episodes_generate(args: argparse.Namespace) -> int:
-    n = generate_episode_file(Path(args.scenes), Path(args.out), args.per_scene, args.seed)
+    try:
+        n = generate_episode_file(Path(args.scenes), Path(args.out), args.per_scene,
+                                  args.seed, args.min_d0_m)
+    except ValueError as exc:
+        print(f"hsgnav episodes generate: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {n} episodes to {args.out}")
     return 0
 
@@ -375,6 +393,9 @@ def build_parser() -> argparse.ArgumentParser:
     egen.add_argument("--per-scene", type=int, default=10)
     egen.add_argument("--seed", type=int, default=0)
     egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")
+    egen.add_argument("--min-d0-m", type=float, metavar="M",
+                      help="only starts at least M m (geodesic) from the target; default 1 "
+                      "(and a third of the episodes above 10 m where the house allows)")
     egen.set_defaults(func=cmd_episodes_generate)
 
     ev = sub.add_parser("eval", help="run agents x configurations on an episode set",

@@ -51,6 +51,30 @@ def test_scenes_generate_takes_a_house_size_and_refuses_a_bad_one(tmp_path, caps
               "--out", str(tmp_path)])
 
 
+def test_episodes_generate_takes_a_d0_floor_and_refuses_an_impossible_one(tmp_path, capsys):
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    out = tmp_path / "far.json"
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--per-scene", "4",
+                 "--min-d0-m", "3", "--out", str(out)]) == 0
+    episodes = load_episodes(out)
+    assert len(episodes) == 4
+    assert all(e.info["geodesic_distance_m"] >= 3.0 for e in episodes)
+    capsys.readouterr()
+    # the two rooms are a few metres across: no start is 50 m from a target
+    none = tmp_path / "none.json"
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--min-d0-m", "50",
+                 "--out", str(none)]) == 2
+    err = capsys.readouterr().err
+    assert "two_rooms: no start with d0 >= 50.0 m" in err and "no episodes" in err
+    assert not none.exists()
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--min-d0-m", "0.2",
+                 "--out", str(none)]) == 2
+    assert "min_d0_m: must be a finite distance >= 1.0 m" in capsys.readouterr().err
+    assert not none.exists()
+
+
 def test_scenes_show_writes_a_png(tmp_path):
     out = tmp_path / "two_rooms.png"
     assert main(["scenes", "show", str(DATA / "two_rooms.scene.json"), "--out", str(out)]) == 0

@@ -97,6 +97,24 @@ def test_at_least_a_third_of_the_episodes_are_long_when_the_house_allows():
     assert len(no_long) == 6
 
 
+def test_a_d0_floor_gives_only_starts_at_least_that_far():
+    scene = _row_house()
+    grid = build_nav_grid(scene)
+    far = generate_episodes(scene, count=8, seed=5, min_d0_m=12.0, grid=grid)
+    assert len(far) == 8
+    assert all(e.info["geodesic_distance_m"] >= 12.0 for e in far)
+    _check_valid(scene, far)
+    # the floor's default is the old rule: the same draws, episode for episode
+    assert [e.to_dict() for e in generate_episodes(scene, count=8, seed=5, grid=grid)] == \
+        [e.to_dict() for e in generate_episodes(scene, count=8, seed=5, min_d0_m=1.0,
+                                                grid=grid)]
+    # no start is 100 m from anything in a 20 m row of rooms: no episodes
+    assert generate_episodes(scene, count=3, seed=5, min_d0_m=100.0, grid=grid) == []
+    for bad in (0.5, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError, match="min_d0_m"):
+            generate_episodes(scene, count=3, seed=5, min_d0_m=bad, grid=grid)
+
+
 def test_a_house_without_target_categories_gives_no_episodes():
     scene = dataclasses.replace(two_rooms(), objects=())
     assert generate_episodes(scene, count=5, seed=0) == []

@@ -4,7 +4,9 @@ For each default target category present in the house, the goals are *all* its
 instances whose view points (``hsgnav.nav.viewpoints``) reach the largest 4-connected
 navigable component; d0 is the FMM geodesic distance from the start to the union of
 those view points. A start is a navigable cell centre of that component with
-1.0 m <= d0 < inf, and a uniformly random yaw in (−π, π].
+``min_d0_m`` <= d0 < inf (1.0 m by default), and a uniformly random yaw in (−π, π].
+A larger ``min_d0_m`` makes a set of long episodes only, e.g. in bigger houses, where
+the default draws keep the small houses' distances (a third above 10 m).
 
 Long episodes (d0 > 10 m) are scarce in small houses, so the first
 ceil(count · long_fraction_min) draws come from the long starts when the house has any
@@ -31,6 +33,14 @@ from hsgnav.scene.model import Scene
 DEFAULT_CATEGORIES = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa")
 MIN_D0_M = 1.0
 _MAX_DRAWS_PER_EPISODE = 20  # retries to avoid repeating a (category, start cell)
+
+
+def check_min_d0(min_d0_m: float) -> None:
+    """Raise ValueError unless ``min_d0_m`` is a finite distance of at least MIN_D0_M (a
+    start closer than 1 m to its goal is not an episode)."""
+    if not (math.isfinite(min_d0_m) and min_d0_m >= MIN_D0_M):
+        raise ValueError(f"min_d0_m: must be a finite distance >= {MIN_D0_M} m, "
+                         f"got {min_d0_m}")
 
 
 @dataclass(frozen=True)
@@ -70,12 +80,13 @@ def category_goals(grid: NavGrid, scene: Scene, categories, component: np.ndarra
     return goals
 
 
-def _start_pools(goals, component: np.ndarray):
-    """Per goal: flat indices of valid starts, and of long ones (d0 > 10 m)."""
+def _start_pools(goals, component: np.ndarray, min_d0_m: float = MIN_D0_M):
+    """Per goal: flat indices of valid starts (d0 >= ``min_d0_m``), and of long ones
+    (d0 > 10 m)."""
     pools = []
     for goal in goals:
         d0 = goal.field_m
-        valid = component & np.isfinite(d0) & (d0 >= MIN_D0_M)
+        valid = component & np.isfinite(d0) & (d0 >= min_d0_m)
         pools.append((np.flatnonzero(valid),
                       np.flatnonzero(valid & (d0 > LONG_EPISODE_D0_M))))
     return pools
@@ -118,14 +129,16 @@ def _episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int, yaw_rad
 
 def generate_episodes(scene: Scene, *, count: int, seed: int,
                       categories=DEFAULT_CATEGORIES, long_fraction_min: float = 1 / 3,
+                      min_d0_m: float = MIN_D0_M,
                       grid: NavGrid | None = None) -> list[Episode]:
-    """``count`` ObjectNav episodes (fewer only when the house has no valid start: then
-    none). ``info`` holds geodesic_distance_m (d0), euclidean_distance_m (start to the
-    nearest goal view point) and num_view_points."""
+    """``count`` ObjectNav episodes (fewer only when the house has no valid start, i.e.
+    none with d0 >= ``min_d0_m``: then none). ``info`` holds geodesic_distance_m (d0),
+    euclidean_distance_m (start to the nearest goal view point) and num_view_points."""
+    check_min_d0(min_d0_m)
     grid = grid if grid is not None else build_nav_grid(scene)
     component = largest_component(grid.navigable)
     goals = category_goals(grid, scene, categories, component)
-    pools = _start_pools(goals, component)
+    pools = _start_pools(goals, component, min_d0_m)
     if not any(pool[0].size for pool in pools):
         return []
     has_long = any(pool[1].size for pool in pools)
