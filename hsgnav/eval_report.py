@@ -368,24 +368,40 @@ def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
     return lines + [markdown_table(header, rows), ""]
 
 
+def _long_point(r: Run, level: Any, horizon: Any) -> dict[str, Any]:
+    long_items = _long(r.metrics)
+    return {"run": r.name, "H": horizon, "L": level, "n": len(long_items),
+            "SR": wilson_ci95(float(m.success) for m in long_items),
+            "SPL": mean_ci95(m.spl for m in long_items)}
+
+
 def _curve_points(group: Sequence[Run]) -> list[dict[str, Any]]:
-    points = []
-    for r in group:
-        long_items = _long(r.metrics)
-        points.append({"run": r.name, "H": r.settings.get("horizon"),
-                       "L": r.settings.get("levels", "-"), "n": len(long_items),
-                       "SR": wilson_ci95(float(m.success) for m in long_items),
-                       "SPL": mean_ci95(m.spl for m in long_items)})
+    points = [_long_point(r, r.settings.get("levels", "-"), r.settings.get("horizon"))
+              for r in group]
     points.sort(key=lambda p: (_sort_key(p["L"]), _sort_key(p["H"])))
     return points
 
 
-def _curve_section(points: Sequence[dict[str, Any]], png: str | None) -> list[str]:
+def curve_baselines(runs: Sequence[Run], group: Sequence[Run]) -> list[dict[str, Any]]:
+    """The long-episode SR and SPL of the baseline runs (fbe, greedy-semantic) with the
+    curve's detector: the level against which the curve's points are read."""
+    if not group:
+        return []
+    return [_long_point(r, "baseline", "-") for r in runs
+            if r.agent in BASELINE_AGENTS and r.detector == group[0].detector]
+
+
+def _curve_section(points: Sequence[dict[str, Any]], png: str | None,
+                   baselines: Sequence[dict[str, Any]] = ()) -> list[str]:
     lines = [f"## Level × horizon (Fig. 4; hsg, d0 > {LONG_EPISODE_D0_M:g} m)", ""]
     if not points:
         return lines + ["No hsg runs that differ only in horizon and levels.", ""]
+    if baselines:
+        lines += ["The baseline runs with the same detector follow the points (L "
+                  "`baseline`; dashed lines in the figure). Their episodes may differ from "
+                  "the points': compare the n.", ""]
     rows = [(str(p["L"]), str(p["H"]), p["run"], str(p["n"]), format_stat(p["SR"], 100, 1),
-             format_stat(p["SPL"])) for p in points]
+             format_stat(p["SPL"])) for p in [*points, *baselines]]
     lines += [markdown_table(("L", "H", "run", "n", "SR %", "SPL"), rows), ""]
     if png:
         lines += [f"![SR and SPL against the horizon]({png})", ""]
@@ -525,11 +541,12 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
     lines += _table3(runs, reference)
     group = curve_runs(runs)
     points = _curve_points(group) if group else []
+    baselines = [b for b in curve_baselines(runs, group) if b["n"]]
     png = None
     if points and any(p["n"] for p in points):
-        plot_curve(out_dir / "curve.png", points)
+        plot_curve(out_dir / "curve.png", points, baselines)
         png = "curve.png"
-    lines += _curve_section(points, png)
+    lines += _curve_section(points, png, baselines)
     lines += _failure_section(runs)
     write_failures_csv(out_dir / "failures.csv", runs)
     plot_failures(out_dir / "failures.png", runs)
@@ -610,8 +627,10 @@ def plot_failures(path: Path, runs: Sequence[Run]) -> None:
     fig.savefig(path)
 
 
-def plot_curve(path: Path, points: Sequence[dict[str, Any]]) -> None:
-    """SR % and SPL against the horizon H, one line per level count L (95 % CI bars)."""
+def plot_curve(path: Path, points: Sequence[dict[str, Any]],
+               baselines: Sequence[dict[str, Any]] = ()) -> None:
+    """SR % and SPL against the horizon H, one line per level count L (95 % CI bars), and
+    a dashed line per baseline run."""
     fig = _figure(9.0, 4.0)
     axes = fig.subplots(1, 2)
     levels: dict[str, list[dict[str, Any]]] = {}
@@ -628,6 +647,10 @@ def plot_curve(path: Path, points: Sequence[dict[str, Any]]) -> None:
             ax.errorbar(xs, [v[0] for v in vals],
                         yerr=np.array([[v[1] for v in vals], [v[2] for v in vals]]),
                         marker="o", capsize=3, label=f"L = {lvl}")
+        for b, style in zip(baselines, ("--", ":", "-.") * len(baselines), strict=False):
+            if b[metric]["mean"] is not None:
+                ax.axhline(b[metric]["mean"] * scale, color="0.4", linestyle=style,
+                           linewidth=1.0, label=b["run"])
         ax.set_xticks([float(h) for h in hs] if numeric else range(len(hs)),
                       [str(h) for h in hs])
         ax.set_ylim(-0.03 * scale, 1.05 * scale)

@@ -138,6 +138,11 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     assert curve[("2", "4")][2] == "hsg_b" and curve[("2", "4")][4].startswith("50.0 [")
     # the same Wilson interval as Table 1's row of hsg_b on d0 > 10 m
     assert curve[("2", "4")][4] == table_rows(section(report, "Table 1"), "hsg_b")[1][5]
+    # the baseline (fbe, same detector) follows the points, with its long-episode figures
+    (fbe_row,) = table_rows(text, "baseline")
+    assert fbe_row[1:4] == ["-", "fbe", table_rows(section(report, "Table 1"), "fbe")[1][3]]
+    assert fbe_row[4] == table_rows(section(report, "Table 1"), "fbe")[1][5]
+    assert "dashed lines in the figure" in text
 
     # failure counts: success, wrong_stop, unknown, stuck, seen_not_reached, never_seen
     text = section(report, "Failure categories")
