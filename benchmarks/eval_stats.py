@@ -7,8 +7,10 @@ that of the episodes that used the whole step budget (min, median, max).
 
 For each pair of runs, on their common episodes: how many succeed in both, only in the
 first, only in the second; whether every metric but the episode uid is identical (the
-determinism check of two runs of one configuration); and the SR difference that this many
-pairs with this discordance would detect with 80 % power (:func:`detectable_sr_pp`).
+determinism check of two runs of one configuration; the trajectory counts only where both
+runs have it, so that a run pairs with its archived copy in ``benchmarks/results``); and
+the SR difference that this many pairs with this discordance would detect with 80 % power
+(:func:`detectable_sr_pp`).
 
 For the graph agents, from their planners' logs (``OUT/logs/NAME/w*/planner.log``, one
 INFO line per episode):
@@ -38,6 +40,9 @@ import re
 import statistics
 from pathlib import Path
 
+# what benchmarks/archive_runs.py leaves out of an archived episode (its DROPPED; a test
+# checks that the two agree)
+ARCHIVE_DROPPED = ("trajectory_xy_m",)
 CHOICE_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions \{.*?\}; choices (\{.*?\})")
 # hsg only (from session 9 on): per decision, whether it set out for greedy-semantic's frontier
 AS_GREEDY_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; .*; as greedy-semantic (\{.*?\})")
@@ -77,9 +82,11 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
                  for e in common)
 
     def same(e: str) -> bool:
-        strip = ("episode_uid",)
-        return ({k: v for k, v in ra[e]["metrics"].items() if k not in strip}
-                == {k: v for k, v in rb[e]["metrics"].items() if k not in strip})
+        ma, mb = ra[e]["metrics"], rb[e]["metrics"]
+        # the trajectory counts only where both runs kept it (an archived run has none)
+        strip = {"episode_uid"} | {k for k in ARCHIVE_DROPPED if (k in ma) != (k in mb)}
+        return ({k: v for k, v in ma.items() if k not in strip}
+                == {k: v for k, v in mb.items() if k not in strip})
 
     identical = sum(same(e) for e in common)
     return (f"| {a} | {b} | {len(common)} | {both} | {only_a} | {only_b} | {identical} | "
