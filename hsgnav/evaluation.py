@@ -100,8 +100,10 @@ def environment() -> dict[str, str]:
 
 
 def _machine() -> dict[str, str]:
-    """The CPU model and the BLAS kernels numpy and scipy picked for it: OpenBLAS chooses
-    its kernels per CPU at run time, so one wheel can round differently on two machines."""
+    """The CPU model and the BLAS kernels numpy, scipy and OpenCV picked for it: OpenBLAS
+    chooses its kernels per CPU at run time, so one wheel can round differently on two
+    machines. OpenCV's wheel bundles its own OpenBLAS (the mapper's and the sim's), so it
+    is loaded here too: what is listed must not depend on what the caller had imported."""
     out = {}
     with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8") as f:
         model = next((line.split(":", 1)[1].strip() for line in f
@@ -112,6 +114,8 @@ def _machine() -> dict[str, str]:
         import numpy  # noqa: F401 - loads the BLAS libraries threadpoolctl lists
         import scipy.linalg  # noqa: F401
         import threadpoolctl  # a scikit-learn dependency
+        with contextlib.suppress(ImportError):
+            import cv2  # noqa: F401
 
         libs = threadpoolctl.threadpool_info()
     except Exception:  # noqa: BLE001 - optional diagnostics only

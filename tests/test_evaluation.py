@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import platform
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -90,6 +91,17 @@ def test_environment_names_python_and_the_installed_numeric_packages():
     assert env["numpy"] == numpy.__version__ and env["scipy"] == scipy.__version__
     assert set(env) <= {"python", "cpu", "blas", *evaluation.NUMERIC_PACKAGES}
     assert "openblas" in env.get("blas", "openblas")   # the kernels numpy picked, if known
+
+
+def test_environment_lists_the_same_blas_whatever_the_caller_imported():
+    """OpenCV bundles its own OpenBLAS: loaded or not before the call, the record is one."""
+    code = ("import sys, json\n"
+            "if sys.argv[1] == 'cv2': import cv2\n"
+            "from hsgnav.evaluation import environment\n"
+            "print(json.dumps(environment().get('blas')))")
+    out = [subprocess.run([sys.executable, "-c", code, first], capture_output=True,
+                          text=True, check=True).stdout for first in ("cv2", "plain")]
+    assert out[0] == out[1]
 
 
 def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
