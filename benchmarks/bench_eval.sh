@@ -24,10 +24,13 @@ what="${2:-all}"
 workers="${3:-1}"
 export HSGNAV_SIM__WIDTH_PX=320 HSGNAV_SIM__HEIGHT_PX=240
 hsgnav=.venv/bin/hsgnav
-if [[ $what == big ]]; then
-  big="$(dirname "$out")/big500"
+big="$(dirname "$out")/big500"
+big_scenes() {  # the bigger houses of "big" and "far", generated once
   [ -d "$big/scenes" ] || $hsgnav scenes generate --count 12 --seed 500 --rooms 12-20 \
       --area-m2 200-400 --out "$big/scenes"
+}
+if [[ $what == big ]]; then
+  big_scenes
   [ -f "$big/objectnav120.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
       --per-scene 10 --seed 500 --out "$big/objectnav120.json.gz"
   $hsgnav eval --episodes "$big/objectnav120.json.gz" --scenes "$big/scenes" \
@@ -37,9 +40,7 @@ if [[ $what == big ]]; then
   exit 0
 fi
 if [[ $what == far ]]; then
-  big="$(dirname "$out")/big500"
-  [ -d "$big/scenes" ] || $hsgnav scenes generate --count 12 --seed 500 --rooms 12-20 \
-      --area-m2 200-400 --out "$big/scenes"
+  big_scenes
   [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
       --per-scene 5 --seed 501 --min-d0-m 15 --out "$big/far15.json.gz"
   $hsgnav eval --episodes "$big/far15.json.gz" --scenes "$big/scenes" --max-steps 1000 \

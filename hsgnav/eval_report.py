@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import csv
 import functools
+import itertools
 import json
 import re
 from collections.abc import Mapping, Sequence
@@ -647,7 +648,7 @@ def plot_curve(path: Path, points: Sequence[dict[str, Any]],
             ax.errorbar(xs, [v[0] for v in vals],
                         yerr=np.array([[v[1] for v in vals], [v[2] for v in vals]]),
                         marker="o", capsize=3, label=f"L = {lvl}")
-        for b, style in zip(baselines, ("--", ":", "-.") * len(baselines), strict=False):
+        for b, style in zip(baselines, itertools.cycle(("--", ":", "-."))):
             if b[metric]["mean"] is not None:
                 ax.axhline(b[metric]["mean"] * scale, color="0.4", linestyle=style,
                            linewidth=1.0, label=b["run"])
