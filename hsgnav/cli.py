@@ -18,6 +18,7 @@ import argparse
 import asyncio
 import json
 import logging
+import re
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -84,40 +85,72 @@ def scene_files(scenes_dir: Path) -> list[Path]:
 
 
 def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int,
-                          min_d0_m: float | None = None) -> int:
-    """Episodes for every scene of ``scenes_dir`` into ``out``; returns how many. A scene
-    without a valid start (none at ``min_d0_m`` or more) gets none, and is named on
-    stderr; with no episode at all nothing is written (ValueError)."""
+                          min_d0_m: float | None = None, extend: Path | None = None) -> int:
+    """Episodes for every scene of ``scenes_dir`` into ``out``; returns how many new ones.
+    A scene without a valid start (none at ``min_d0_m`` or more) gets none, and is named
+    on stderr; with no new episode at all nothing is written (ValueError).
+
+    With ``extend``, ``out`` holds that file's episodes unchanged and first, then the new
+    ones, numbered on after each scene's highest ``<scene>_epNNN`` (so the runs of the
+    old set resume on the new one with ``hsgnav eval --resume``). A new draw with the same
+    scene, category and start as an old episode is dropped and counted on stderr: the same
+    seed as the old set's draws nothing new, and is refused."""
     from hsgnav.episodes.generate import MIN_D0_M, check_min_d0, generate_episodes
-    from hsgnav.episodes.model import save_episodes
+    from hsgnav.episodes.model import load_episodes, save_episodes
     from hsgnav.scene.model import load_scene
 
     floor = MIN_D0_M if min_d0_m is None else min_d0_m
     check_min_d0(floor)
-    episodes = []
+    old = load_episodes(extend) if extend is not None else []
+    old_ids = {e.episode_id for e in old}
+    seen = {(e.scene_id, e.object_category, tuple(e.start_position)) for e in old}
+    episodes, repeats = [], 0
     for i, path in enumerate(scene_files(scenes_dir)):
         scene = load_scene(path)
-        some = generate_episodes(scene, count=per_scene, seed=seed + i, min_d0_m=floor)
+        some = generate_episodes(scene, count=per_scene, seed=seed + i, min_d0_m=floor,
+                                 first_index=_next_index(old, scene.id))
         if not some:
             print(f"{scene.id}: no start with d0 >= {floor} m to a reachable target; "
                   "no episodes", file=sys.stderr)
-        episodes += some
+        for e in some:
+            if (e.scene_id, e.object_category, tuple(e.start_position)) in seen:
+                repeats += 1
+                continue
+            if e.episode_id in old_ids:
+                raise ValueError(f"{extend}: already has an episode {e.episode_id!r} that "
+                                 "is another one; nothing written")
+            episodes.append(e)
+    if repeats:
+        print(f"{repeats} drawn episode(s) already in {extend} (same scene, category and "
+              "start) were left out", file=sys.stderr)
     if not episodes:
+        if old and repeats:
+            raise ValueError(f"seed {seed} draws only episodes that {extend} already has "
+                             "(the seed it was made with?): give another seed")
         raise ValueError(f"no episodes: no scene of {scenes_dir} has a start with "
                          f"d0 >= {floor} m to a reachable target")
     out.parent.mkdir(parents=True, exist_ok=True)
-    save_episodes(episodes, out)
+    save_episodes(old + episodes, out)
     return len(episodes)
 
 
+def _next_index(episodes, scene_id: str) -> int:
+    """One past the highest NNN of ``<scene_id>_epNNN`` in ``episodes`` (0 if none)."""
+    pattern = re.compile(re.escape(scene_id) + r"_ep(\d+)")
+    found = [int(m.group(1)) for e in episodes if e.scene_id == scene_id
+             and (m := pattern.fullmatch(e.episode_id))]
+    return max(found) + 1 if found else 0
+
+
 def cmd_episodes_generate(args: argparse.Namespace) -> int:
+    extend = Path(args.extend) if args.extend else None
     try:
         n = generate_episode_file(Path(args.scenes), Path(args.out), args.per_scene,
-                                  args.seed, args.min_d0_m)
-    except ValueError as exc:
+                                  args.seed, args.min_d0_m, extend)
+    except (ValueError, OSError) as exc:
         print(f"hsgnav episodes generate: {exc}", file=sys.stderr)
         return 2
-    print(f"wrote {n} episodes to {args.out}")
+    print(f"wrote {n} episodes to {args.out}" + (f", after those of {extend}" if extend else ""))
     return 0
 
 
@@ -396,6 +429,10 @@ def build_parser() -> argparse.ArgumentParser:
     egen.add_argument("--min-d0-m", type=float, metavar="M",
                       help="only starts at least M m (geodesic) from the target; default 1 "
                       "(and a third of the episodes above 10 m where the house allows)")
+    egen.add_argument("--extend", metavar="FILE",
+                      help="write FILE's episodes first, then the new ones numbered on "
+                      "(use another seed than FILE's): a bigger set on which FILE's runs "
+                      "resume")
     egen.set_defaults(func=cmd_episodes_generate)
 
     ev = sub.add_parser("eval", help="run agents x configurations on an episode set",

@@ -75,6 +75,38 @@ def test_episodes_generate_takes_a_d0_floor_and_refuses_an_impossible_one(tmp_pa
     assert not none.exists()
 
 
+def test_episodes_generate_extends_a_set_that_its_runs_resume_on(tmp_path, capsys):
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    first, more = tmp_path / "first.json", tmp_path / "more.json.gz"
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--per-scene", "3",
+                 "--seed", "1", "--out", str(first)]) == 0
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--per-scene", "3",
+                 "--seed", "2", "--extend", str(first), "--out", str(more)]) == 0
+    old, both = load_episodes(first), load_episodes(more)
+    assert [e.to_dict() for e in both[:3]] == [e.to_dict() for e in old]
+    assert [e.episode_id for e in both] == [f"two_rooms_ep{i:03d}" for i in range(6)]
+    # the new ones are seed 2's own draws, only numbered on
+    alone = tmp_path / "alone.json"
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--per-scene", "3",
+                 "--seed", "2", "--out", str(alone)]) == 0
+    assert ([dict(e.to_dict(), episode_id=None) for e in load_episodes(alone)]
+            == [dict(e.to_dict(), episode_id=None) for e in both[3:]])
+    capsys.readouterr()
+    # FILE's own seed draws only what it has: refused, nothing written
+    same = tmp_path / "same.json"
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--per-scene", "3",
+                 "--seed", "1", "--extend", str(first), "--out", str(same)]) == 2
+    err = capsys.readouterr().err
+    assert "3 drawn episode(s) already in" in err and "give another seed" in err
+    assert not same.exists()
+    assert main(["episodes", "generate", "--scenes", str(scenes), "--seed", "2",
+                 "--extend", str(tmp_path / "missing.json"), "--out", str(same)]) == 2
+    assert "missing.json" in capsys.readouterr().err
+    assert not same.exists()
+
+
 def test_scenes_show_writes_a_png(tmp_path):
     out = tmp_path / "two_rooms.png"
     assert main(["scenes", "show", str(DATA / "two_rooms.scene.json"), "--out", str(out)]) == 0

@@ -129,11 +129,13 @@ def _episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int, yaw_rad
 
 def generate_episodes(scene: Scene, *, count: int, seed: int,
                       categories=DEFAULT_CATEGORIES, long_fraction_min: float = 1 / 3,
-                      min_d0_m: float = MIN_D0_M,
+                      min_d0_m: float = MIN_D0_M, first_index: int = 0,
                       grid: NavGrid | None = None) -> list[Episode]:
     """``count`` ObjectNav episodes (fewer only when the house has no valid start, i.e.
-    none with d0 >= ``min_d0_m``: then none). ``info`` holds geodesic_distance_m (d0),
-    euclidean_distance_m (start to the nearest goal view point) and num_view_points."""
+    none with d0 >= ``min_d0_m``: then none), numbered from ``first_index``
+    (``house_0000_ep005`` …; only the ids depend on it). ``info`` holds
+    geodesic_distance_m (d0), euclidean_distance_m (start to the nearest goal view point)
+    and num_view_points."""
     check_min_d0(min_d0_m)
     grid = grid if grid is not None else build_nav_grid(scene)
     component = largest_component(grid.navigable)
@@ -150,5 +152,6 @@ def generate_episodes(scene: Scene, *, count: int, seed: int,
         g, flat = _draw(rng, pools, i < n_long, used)
         drawn.append((g, flat, math.pi - float(rng.uniform(0.0, 2 * math.pi))))
     order = rng.permutation(count)
-    return [_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2], i)
+    return [_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2],
+                     first_index + i)
             for i, j in enumerate(order)]
