@@ -80,6 +80,10 @@ def test_the_belief_planner_constants_are_run_keys_and_bad_values_are_refused():
     with pytest.raises(RunSpecError, match="unexplored_prior: must be one of complement, "
                                            "reference, got 'median'"):
         check_run(parse_run("hsg:unexplored_prior=median"), {})
+    check_run(parse_run("gst=greedy-semantic:greedy_order=tour"), {})
+    with pytest.raises(RunSpecError, match="greedy_order: must be one of nearest, tour, "
+                                           "got 'far'"):
+        check_run(parse_run("greedy-semantic:greedy_order=far"), {})
 
 
 def test_environment_names_python_and_the_installed_numeric_packages():

@@ -118,6 +118,47 @@ def test_greedy_semantic_without_priors_is_the_nearest_frontier():
     assert greedy.m.frontier_id == 1
 
 
+def test_greedy_semantic_with_the_tour_order_takes_the_tours_first_not_the_nearest(
+        monkeypatch):
+    import pytest
+
+    from services.planner.greedy_agent import GreedySettings
+
+    # Tied frontiers on a line through the agent (x = 4 m): 1 m and 10 m to its right,
+    # 2 m to its left. The nearest is the 1 m one; the open tour goes left first
+    # (2·2 + 10 = 14 m against 2·10 + 2 = 22 m), as hsg's local planner would.
+    monkeypatch.setattr(HsgAgent, "_at", lambda self, state, field, xy: abs(xy[0] - 4.0))
+    line = [frontier(1, 5.0, 2.5), frontier(2, 14.0, 2.5), frontier(3, 2.0, 2.5)]
+    nearest, state = greedy_setup("armchair", pose_x=4.0)
+    nearest.priors.clear()                    # all valued alike: all tied
+    here = nearest._from_agent(state)
+    assert [f.id for f in nearest._choose(state, line, here)] == [1]
+    tour = GreedySemanticAgent("armchair", HsgAgentSettings(
+        fbe=FbeSettings(initial_spin_steps=0)), GreedySettings(order="tour"))
+    tour.set_graph(nearest.view)
+    chosen = tour._choose(state, line, here)
+    assert sorted(f.id for f in chosen) == [1, 2, 3] and tour.choice == ("visit_frontier", None)
+    assert tour._first_of_tour(state, chosen, here).id == 3
+    assert tour.choice_counts == {"visit_frontier": 1}
+    with pytest.raises(ValueError, match="order: must be one of nearest, tour"):
+        GreedySettings(order="farthest")
+
+
+def test_greedy_semantic_with_the_tour_order_acts_like_hsg_on_the_unexplored_node():
+    from services.planner.greedy_agent import GreedySettings
+
+    agent, state = setup("armchair", pose_x=4.0)
+    tour = GreedySemanticAgent("armchair", HsgAgentSettings(
+        fbe=FbeSettings(initial_spin_steps=0)), GreedySettings(order="tour"))
+    tour.set_graph(agent.view)
+    tour.priors = dict(agent.priors)
+    here = tour._from_agent(state)
+    # its set is hsg's visit(r_u) set under unexplored=prior, and it goes where hsg would
+    assert ({f.id for f in tour._choose(state, state.frontiers, here)}
+            == {f.id for f in agent._most_promising(agent.view, state.frontiers)} == {2, 3})
+    assert tour.act(state).reason == "explore" and tour.m.frontier_id == 2
+
+
 def test_with_nothing_reachable_the_agent_falls_back_instead_of_failing():
     import numpy as np
 

@@ -10,6 +10,12 @@ unexplored room (``HsgAgent.frontier_value``). Ties (values within
 ``tie_margin``) go to the geodesically nearest frontier. Same services, same priors, same
 motion as ``hsg``: the only difference is the decision rule, which is what the comparison
 is for.
+
+``order="tour"`` breaks the ties as hsg's local planner does instead (Sec. 5.4): the first
+frontier of the open tour through all the tied ones, from the agent. That is hsg with every
+decision visit(r_u) under ``unexplored=prior``, so the pair hsg and greedy-semantic with
+``order="tour"`` isolates what POUCT's region and zone choices add, and greedy-semantic
+against its ``tour`` variant what the tour adds to VLFM's rule.
 """
 
 from __future__ import annotations
@@ -22,10 +28,18 @@ from hsgnav.contracts.messages import Frontier
 from services.planner.hsg_agent import GREEDY_TIE_MARGIN, HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 
+GREEDY_ORDERS = ("nearest", "tour")
+
 
 @dataclass(frozen=True)
 class GreedySettings:
-    tie_margin: float = GREEDY_TIE_MARGIN   # values this close count as equal (then: nearest)
+    tie_margin: float = GREEDY_TIE_MARGIN   # values this close count as equal ...
+    order: str = "nearest"                  # ... then: the nearest, or the tour's first
+
+    def __post_init__(self) -> None:
+        if self.order not in GREEDY_ORDERS:
+            raise ValueError(f"order: must be one of {', '.join(GREEDY_ORDERS)}, "
+                             f"got '{self.order}'")
 
 
 class GreedySemanticAgent(HsgAgent):
@@ -38,11 +52,18 @@ class GreedySemanticAgent(HsgAgent):
 
     def _choose(self, state: MapState, candidates: list[Frontier],
                 from_agent: np.ndarray) -> list[Frontier]:
-        best = self._greedy_pick(state, candidates, from_agent, self.gs.tie_margin)
-        if best is None:
+        """The frontier to set out for (``nearest``), or the tied frontiers whose tour
+        :meth:`HsgAgent._first_of_tour` starts (``tour``); [] if none is reachable."""
+        if self.gs.order == "tour":
+            tied = self._greedy_ties(state, candidates, from_agent, self.gs.tie_margin)
+            chosen = [f for _, f in tied]
+        else:
+            best = self._greedy_pick(state, candidates, from_agent, self.gs.tie_margin)
+            chosen = [] if best is None else [best]
+        if not chosen:
             return []
-        self.choice = ("visit_frontier", str(best.id))
+        self.choice = ("visit_frontier", str(chosen[0].id) if len(chosen) == 1 else None)
         self._decided_step = state.step
         self.choice_counts["visit_frontier"] += 1
-        self._chosen = {best.id}
-        return [best]
+        self._chosen = {f.id for f in chosen}
+        return chosen

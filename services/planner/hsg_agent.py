@@ -154,13 +154,12 @@ class HsgAgent(FrontierAgent):
                 self.as_greedy[f"{kind}/{'same' if same else 'different'}"] += 1
         return best
 
-    def _greedy_pick(self, state: MapState, candidates: list[Frontier],
+    def _greedy_ties(self, state: MapState, candidates: list[Frontier],
                      from_agent: np.ndarray, tie_margin: float = GREEDY_TIE_MARGIN
-                     ) -> Frontier | None:
-        """greedy-semantic's choice (VLFM's rule, :mod:`.greedy_agent`): of the reachable
-        ``candidates``, the nearest (geodesic on M_t; then the lower id) of those whose
-        :meth:`frontier_value` is within ``tie_margin`` of the best; None if none is
-        reachable."""
+                     ) -> list[tuple[float, Frontier]]:
+        """(geodesic distance on M_t, frontier) of the reachable ``candidates`` whose
+        :meth:`frontier_value` is within ``tie_margin`` of the best reachable one (VLFM's
+        rule, :mod:`.greedy_agent`, before its tie-break); [] if none is reachable."""
         assert self.view is not None
         scored = []
         for f in candidates:
@@ -168,10 +167,17 @@ class HsgAgent(FrontierAgent):
             if math.isfinite(d):
                 scored.append((self.frontier_value(self.view, f), d, f))
         if not scored:
-            return None
+            return []
         top = max(v for v, _, _ in scored)
-        return min((s for s in scored if s[0] >= top - tie_margin),
-                   key=lambda s: (s[1], s[2].id))[2]
+        return [(d, f) for v, d, f in scored if v >= top - tie_margin]
+
+    def _greedy_pick(self, state: MapState, candidates: list[Frontier],
+                     from_agent: np.ndarray, tie_margin: float = GREEDY_TIE_MARGIN
+                     ) -> Frontier | None:
+        """greedy-semantic's choice: of :meth:`_greedy_ties`, the nearest (then the lower
+        id); None if none is reachable."""
+        tied = self._greedy_ties(state, candidates, from_agent, tie_margin)
+        return min(tied, key=lambda s: (s[0], s[1].id))[1] if tied else None
 
     def _choose(self, state: MapState, candidates: list[Frontier],
                 from_agent: np.ndarray) -> list[Frontier]:

@@ -40,7 +40,7 @@ from hsgnav.runtime.service import Service, service_main
 from services.planner.belief import check_unexplored_rule
 from services.planner.fbe import FbeSettings, FrontierAgent
 from services.planner.graph_view import GraphView
-from services.planner.greedy_agent import GreedySemanticAgent
+from services.planner.greedy_agent import GREEDY_ORDERS, GreedySemanticAgent, GreedySettings
 from services.planner.hsg_agent import HsgAgent, HsgAgentSettings
 from services.planner.map_state import MapState
 from services.planner.oracle import OracleAgent
@@ -73,6 +73,9 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     #                                    | "lookahead" (POUCT over frontier groups)
     unexplored_prior: str = "complement"   # p(r_u): "complement" (1 - best explored prior)
     #                                    | "reference" (the prior of an unexplored room; belief.py)
+    # agent: greedy-semantic
+    greedy_order: str = "nearest"      # of the top-valued frontiers: the nearest (VLFM) |
+    #                                    "tour": the first of their open tour (greedy_agent.py)
     graph_every: int = 10              # the hsg service's update_every
     graph_wait_s: float = 5.0
     prior_wait_s: float = 5.0
@@ -88,6 +91,9 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
             raise ValueError("unexplored: must be prior, tour or lookahead, got "
                              f"'{self.unexplored}'")
         check_unexplored_rule(self.unexplored_prior)
+        if self.greedy_order not in GREEDY_ORDERS:
+            raise ValueError(f"greedy_order: must be one of {', '.join(GREEDY_ORDERS)}, "
+                             f"got '{self.greedy_order}'")
         if self.squeeze_radius_m < 0:
             raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
@@ -217,13 +223,15 @@ class PlannerService(Service[PlannerConfig]):
                               squeeze_radius_m=self.config.squeeze_radius_m)
             if self.config.agent in GRAPH_AGENTS:
                 c = self.config
-                agent_class = HsgAgent if c.agent == "hsg" else GreedySemanticAgent
-                self._fbe = agent_class(info.object_category, HsgAgentSettings(
+                settings = HsgAgentSettings(
                     fbe=fbe, horizon=c.horizon, levels=c.levels, evidence=c.evidence,
                     num_sims=c.num_sims, gamma=c.gamma, r_succ=c.r_succ, lam=c.lam,
                     redecide_every=c.redecide_every, unexplored=c.unexplored,
                     unexplored_prior=c.unexplored_prior,
-                    seed=c.seed))
+                    seed=c.seed)
+                self._fbe = (HsgAgent(info.object_category, settings) if c.agent == "hsg"
+                             else GreedySemanticAgent(info.object_category, settings,
+                                                      GreedySettings(order=c.greedy_order)))
                 self._target_text = info.instance_text or info.object_category
             else:
                 self._fbe = FrontierAgent(info.object_category, fbe)
