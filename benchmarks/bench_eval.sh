@@ -1,13 +1,17 @@
 #!/usr/bin/env bash
 # The issue-6 evaluation: 24 generated houses (seed 200) x 10 ObjectNav episodes, noisy
 # detection, offline prior, 320x240, through the real services over Zenoh.
-#   benchmarks/bench_eval.sh [OUT_DIR] [main|long|all|big|far] [WORKERS]
+#   benchmarks/bench_eval.sh [OUT_DIR] [main|long|all|big|far|far30] [WORKERS]
 # main: hsg, fbe, greedy-semantic and oracle on all 240 episodes (Tab. 1)
 # big:  bigger houses (12 x 12-20 rooms, 200-400 m2, seed 500, 10 episodes each) into
 #       OUT_DIR/../big500: hsg, greedy-semantic and fbe on the first 60 with d0 > 10 m
 # far:  the same bigger houses, 60 episodes (5 per house, seed 501) with d0 >= 15 m and a
 #       1000-step budget, into OUT_DIR/../big500/far15: hsg, greedy-semantic and
 #       hsg:unexplored=lookahead (the long-horizon setting where the paper gains most)
+# far30: far15 extended to 120 episodes (5 more per house, seed 502, same floor) into
+#       OUT_DIR/../big500/far30: far's three runs, greedy-semantic:greedy_order=tour (gstour)
+#       and fbe. A run far already made there is copied in first and --resume keeps its
+#       60 episodes (same code, same episodes: they would come out the same).
 # long: on the first 60 episodes with d0 > 10 m, one set of runs for both the ablations
 #       (Tab. 3: full, H = 0, levels 1, no evidence) and the level x horizon curve (Fig. 4:
 #       levels {1, 2} x horizon {0..5}). full = l2h3 (the defaults), H = 0 = l2h0 and
@@ -46,6 +50,26 @@ if [[ $what == far ]]; then
   $hsgnav eval --episodes "$big/far15.json.gz" --scenes "$big/scenes" --max-steps 1000 \
       --workers "$workers" --no-progress --run hsg=hsg --run greedy-semantic=greedy-semantic \
       --run la=hsg:unexplored=lookahead "${@:4}" --out "$big/far15"
+  exit 0
+fi
+if [[ $what == far30 ]]; then
+  big_scenes
+  [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
+      --per-scene 5 --seed 501 --min-d0-m 15 --out "$big/far15.json.gz"
+  [ -f "$big/far30.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
+      --per-scene 5 --seed 502 --min-d0-m 15 --extend "$big/far15.json.gz" \
+      --out "$big/far30.json.gz"
+  mkdir -p "$big/far30"
+  for r in hsg greedy-semantic la; do
+    if [ -d "$big/far15/$r" ] && [ ! -d "$big/far30/$r" ]; then
+      cp -r "$big/far15/$r" "$big/far30/"
+    fi
+  done
+  $hsgnav eval --episodes "$big/far30.json.gz" --scenes "$big/scenes" --max-steps 1000 \
+      --workers "$workers" --no-progress --resume --run hsg=hsg \
+      --run greedy-semantic=greedy-semantic --run la=hsg:unexplored=lookahead \
+      --run gstour=greedy-semantic:greedy_order=tour --run fbe=fbe "${@:4}" \
+      --out "$big/far30"
   exit 0
 fi
 episodes="$out/objectnav240.json.gz"
