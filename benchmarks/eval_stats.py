@@ -24,6 +24,11 @@ INFO line per episode):
   the share of its decisions that set out for the frontier greedy-semantic's rule picks
   from the same frontiers, map and priors, in all and by the kind of the choice.
 
+With ``--within-steps N``: every run's SR and SPL had its budget been N steps (a success
+counts only if it came by step N, SPL 0 otherwise; valid because no planner decision reads
+the budget: ``max_steps`` appears nowhere in ``services/planner``), and per pair the paired
+differences with the report's bootstrap intervals (:func:`within_steps_lines`).
+
 For every agent: its ``wait`` decisions (turning in place because no frontier can be
 walked to) and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last
 resort).
@@ -36,6 +41,7 @@ import ast
 import collections
 import itertools
 import json
+import math
 import re
 import statistics
 from pathlib import Path
@@ -105,6 +111,51 @@ def detectable_sr_pp(n: int, only_a: int, only_b: int) -> str:
     return f"{100 * 2.80 * (max(var, 0.0) / n) ** 0.5:.1f}"
 
 
+def within(row: dict, steps: int) -> tuple[float, float]:
+    """(success, SPL) of an episode had its budget been ``steps``."""
+    m = row["metrics"]
+    ok = bool(m["success"]) and m["steps"] <= steps
+    return float(ok), (float(m["spl"]) if ok else 0.0)
+
+
+def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
+    """SR and SPL of each run within ``steps``, and a − b of each pair on their common
+    episodes (95 % paired bootstrap, as eval_report's Table 3)."""
+    from hsgnav.eval_report import paired_bootstrap
+
+    def interval(stat: dict, scale: float, digits: int) -> str:
+        lo, hi = stat["ci95"] or (math.nan, math.nan)
+        return (f"{scale * stat['mean']:+.{digits}f} "
+                f"[{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]")
+
+    lines = [f"Within {steps} steps (a success counts only if it came by step {steps}; "
+             "SPL 0 otherwise):", "", "| run | episodes | SR % | SPL | successes beyond "
+             f"{steps} steps |", "|---|---:|---:|---:|---:|"]
+    for name, rows in runs.items():
+        cut = [within(r, steps) for r in rows.values()]
+        late = sum(bool(r["metrics"]["success"]) for r in rows.values()) - int(sum(
+            ok for ok, _ in cut))
+        lines.append(f"| {name} | {len(cut)} | {100 * statistics.mean(c[0] for c in cut):.1f}"
+                     f" | {statistics.mean(c[1] for c in cut):.3f} | {late} |")
+    if len(runs) > 1:
+        lines += ["", "| run A | run B | common | ΔSR pp A − B | ΔSPL A − B | both succeed | "
+                  "only A | only B |", "|---|---|---:|---:|---:|---:|---:|---:|"]
+        for (a, ra), (b, rb) in itertools.combinations(runs.items(), 2):
+            common = sorted(set(ra) & set(rb))
+            wa = {e: within(ra[e], steps) for e in common}
+            wb = {e: within(rb[e], steps) for e in common}
+            sr = paired_bootstrap([wa[e][0] - wb[e][0] for e in common])
+            spl = paired_bootstrap([wa[e][1] - wb[e][1] for e in common])
+            both = sum(bool(wa[e][0] and wb[e][0]) for e in common)
+            only_a = sum(bool(wa[e][0] and not wb[e][0]) for e in common)
+            only_b = sum(bool(wb[e][0] and not wa[e][0]) for e in common)
+            lines.append(f"| {a} | {b} | {len(common)} | "
+                         + (f"{interval(sr, 100, 1)} | {interval(spl, 1, 3)}" if common
+                            else "- | -")
+                         + f" | {both} | {only_a} | {only_b} |")
+    return lines
+
+
 DECISION_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions (\{.*?\})")
 
 
@@ -158,7 +209,12 @@ def main(argv: list[str] | None = None) -> None:
                     help="print only, per run, the episodes whose planner took any of these "
                          "decisions (e.g. wait,squeeze: the ones a change to that branch can "
                          "affect, to run again with --resume)")
+    ap.add_argument("--within-steps", type=int, metavar="N",
+                    help="also SR and SPL had the budget been N steps, and their paired "
+                         "differences")
     args = ap.parse_args(argv)
+    if args.within_steps is not None and args.within_steps < 1:
+        ap.error(f"--within-steps: must be a step count >= 1, got {args.within_steps}")
     names = [d.name for d in args.runs]
     runs = {(d.name if names.count(d.name) == 1 else str(d)): load(d) for d in args.runs}
     if args.episodes_with:
@@ -179,6 +235,9 @@ def main(argv: list[str] | None = None) -> None:
         print("|---|---|---:|---:|---:|---:|---:|---:|")
         for (a, ra), (b, rb) in itertools.combinations(runs.items(), 2):
             print(pair_line(a, ra, b, rb))
+    if args.within_steps is not None:
+        print()
+        print("\n".join(within_steps_lines(runs, args.within_steps)))
     reasons = {name: decisions(d, set(runs[name])) for name, d in zip(runs, args.runs,
                                                                       strict=True)}
     if any(reasons.values()):

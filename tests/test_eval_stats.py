@@ -102,3 +102,35 @@ def test_the_episodes_with_a_decision_reason_are_listed(tmp_path, capsys):
         f"{head} e1.2: 500 steps; decisions {{'explore': 430, 'squeeze': 3}}\n")
     load_script().main([str(tmp_path / "a"), "--episodes-with", "wait,squeeze"])
     assert capsys.readouterr().out.strip() == "a: e1"
+
+
+def test_within_steps_counts_a_success_only_if_it_came_by_then(tmp_path, capsys):
+    import json
+
+    import pytest
+
+    def run(name: str, episodes: dict[str, tuple[bool, int, float]]) -> Path:
+        d = tmp_path / name
+        d.mkdir()
+        (d / "episodes.jsonl").write_text("".join(
+            json.dumps({"episode": {"episode_id": e}, "wall_s": 1.0,
+                        "metrics": {"success": ok, "steps": steps, "spl": spl,
+                                    "max_steps": 1000}}) + "\n"
+            for e, (ok, steps, spl) in episodes.items()))
+        return d
+
+    # a: e0 by step 300, e1 at step 800 (beyond 500), e2 fails; b: e0 and e1 by step 500
+    # (500 itself counts: a 500-step run takes its 500th action), e2 at step 900
+    a = run("a", {"e0": (True, 300, 0.6), "e1": (True, 800, 0.3), "e2": (False, 1000, 0.0)})
+    b = run("b", {"e0": (True, 450, 0.4), "e1": (True, 500, 0.5), "e2": (True, 900, 0.2)})
+    load_script().main([str(a), str(b), "--within-steps", "500"])
+    out = capsys.readouterr().out
+    assert "| a | 3 | 33.3 | 0.200 | 1 |" in out        # e0 only; SPL (0.6 + 0 + 0) / 3
+    assert "| b | 3 | 66.7 | 0.300 | 1 |" in out        # e0, e1; (0.4 + 0.5 + 0) / 3
+    # paired a − b: SR (0 − 1 + 0) / 3, SPL (0.2 − 0.5 + 0) / 3; e0 both, none a only, e1 b only
+    row = next(line for line in out.splitlines() if line.startswith("| a | b | 3 | -33.3 ["))
+    assert row.endswith("| 1 | 0 | 1 |") and "| -0.100 [" in row
+    load_script().main([str(a), str(b)])
+    assert "Within" not in capsys.readouterr().out      # only when asked
+    with pytest.raises(SystemExit):
+        load_script().main([str(a), "--within-steps", "0"])
