@@ -52,28 +52,6 @@ def test_collision_points_are_forgotten_after_their_time():
     assert state.grid.is_navigable_xy(3.0, 2.5) and not state.blocked_xy
 
 
-def test_a_collision_blocks_points_across_the_collision_width():
-    import pytest
-
-    from services.planner.service import PlannerConfig
-
-    def bumped(width_m: float) -> list[tuple[float, float]]:
-        state = MapState("e", agent_radius_m=0.18)
-        state.apply(msgspec.structs.replace(update("e", 20, []), collided=True,
-                                            pose=m.Pose(x_m=2.0, y_m=2.5, yaw_rad=0.0)))
-        agent = FrontierAgent("bed", FbeSettings(initial_spin_steps=0,
-                                                 collision_width_m=width_m))
-        agent.m.last_action = "move_forward"
-        agent._note_collision(state)
-        return [(round(x, 3), round(y, 3)) for x, y in state.blocked_xy]
-
-    ahead = round(2.0 + 0.18 + 0.03, 3)               # one sub-step past the agent's radius
-    assert bumped(0.3) == [(ahead, 2.35), (ahead, 2.5), (ahead, 2.65)]   # the default
-    assert bumped(0.0) == [(ahead, 2.5)]               # only straight ahead
-    with pytest.raises(ValueError, match="collision_width_m: must be between 0 and 1 m"):
-        PlannerConfig(collision_width_m=-0.1)
-
-
 def test_a_viewpoint_against_a_wall_gets_the_wide_goal():
     state = MapState("e", agent_radius_m=0.18)
     state.apply(update("e", 20, []))

@@ -44,8 +44,6 @@ class FbeSettings:
     escape_after_steps: int = 24       # this long in one place (two turns round): escape
     escape_probe_m: float = 1.0        # how far the escape looks along each heading
     squeeze_radius_m: float = 0.12     # the last resort's inflation (0: no last resort)
-    collision_width_m: float = 0.3     # a reported collision blocks points across this
-    #                                    width ahead (0: the one point straight ahead)
 
 
 @dataclass
@@ -152,12 +150,9 @@ class FrontierAgent:
         return decision
 
     def _note_collision(self, state: MapState) -> None:
-        """After a collision the sim reported, block the agent's width just ahead (three
-        points across ``collision_width_m``, or one with 0): something the camera never
-        showed (low and close, below the field of view) is within one sub-step of the
-        agent's radius. Each point is inflated by the agent's radius on the planning grid,
-        so the three close a band about 0.66 m wide, which can shut a doorway the agent
-        grazed on its jamb (docs/BENCHMARKS.md, session 13)."""
+        """After a collision the sim reported, block the agent's whole width just ahead:
+        something the camera never showed (low and close, below the field of view) is
+        within one sub-step of the agent's radius."""
         if self.m.last_action != "move_forward":
             return
         if not state.collided:
@@ -166,8 +161,7 @@ class FrontierAgent:
         pose = state.pose
         ahead = state.agent_radius_m + 0.03
         c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
-        half = self.s.collision_width_m / 2
-        for side in ((-half, 0.0, half) if half > 0 else (0.0,)):
+        for side in (-0.15, 0.0, 0.15):
             state.add_blocked(pose.x + ahead * c - side * s, pose.y + ahead * s + side * c)
         self.m.blocked_moves += 1
         self.m.plan.clear()

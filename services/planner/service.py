@@ -58,7 +58,6 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     rpc_timeout_s: float = 10.0
     approach_distance_m: float = 0.7
     min_target_score: float = 1.0
-    collision_width_m: float = 0.3     # collision points across this width (fbe.py; 0: one)
     squeeze_radius_m: float = 0.12     # the last resort's inflation when nothing can be
     #                                    reached on the map (fbe.py; 0: none)
     # agent: hsg
@@ -97,9 +96,6 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
                              f"got '{self.greedy_order}'")
         if self.squeeze_radius_m < 0:
             raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
-        if not 0 <= self.collision_width_m <= 1.0:
-            raise ValueError("collision_width_m: must be between 0 and 1 m, got "
-                             f"{self.collision_width_m}")
         if not 0 < self.gamma <= 1 or self.lam < 0 or self.redecide_every < 1:
             raise ValueError("0 < gamma <= 1, lam >= 0 and redecide_every >= 1 are required, "
                              f"got {self.gamma}, {self.lam}, {self.redecide_every}")
@@ -224,8 +220,7 @@ class PlannerService(Service[PlannerConfig]):
                                            EpisodeInfoRequest(episode_uid=uid), timeout)
             fbe = FbeSettings(approach_distance_m=self.config.approach_distance_m,
                               min_target_score=self.config.min_target_score,
-                              squeeze_radius_m=self.config.squeeze_radius_m,
-                              collision_width_m=self.config.collision_width_m)
+                              squeeze_radius_m=self.config.squeeze_radius_m)
             if self.config.agent in GRAPH_AGENTS:
                 c = self.config
                 settings = HsgAgentSettings(
