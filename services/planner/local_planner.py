@@ -75,7 +75,17 @@ class FieldFollower:
             first_value = self.value(first)
             value = first_value
             for j in self._turn_options:
-                second = self._apply(self._turned(first, j)[0], "move_forward")
+                # The second move is judged by the first move's rule: one the motion model
+                # predicts to collide counts only when partial moves do. Otherwise a move
+                # is taken for a second move that the next plan will not make, and the
+                # agent walks back and forth between two cells (three `stuck` episodes of
+                # the far set, hundreds of steps each; docs/BENCHMARKS.md, session 13).
+                second, hit = apply_action(self.grid, self._turned(first, j)[0],
+                                           "move_forward",
+                                           forward_m=self.motion.forward_step_m,
+                                           turn_rad=self._turn_rad)
+                if hit and not allow_partial:
+                    continue
                 value = min(value, self.value(second))
             # Ties on the two-move value go to the better first move, then fewer turns:
             # otherwise near a small goal a move that gets there in two steps can win over
