@@ -10,8 +10,9 @@
 #       hsg:unexplored=lookahead (the long-horizon setting where the paper gains most)
 # far30: far15 extended to 120 episodes (5 more per house, seed 502, same floor) into
 #       OUT_DIR/../big500/far30: far's three runs, greedy-semantic:greedy_order=tour (gstour)
-#       and fbe. A run far already made there is copied in first and --resume keeps its
-#       60 episodes (same code, same episodes: they would come out the same).
+#       and fbe. A run that far made is copied in first and --resume keeps its 60
+#       episodes: valid only while the agents' code (services/) is the same as far's, so
+#       delete OUT_DIR/../big500/far15 after a change there.
 # long: on the first 60 episodes with d0 > 10 m, one set of runs for both the ablations
 #       (Tab. 3: full, H = 0, levels 1, no evidence) and the level x horizon curve (Fig. 4:
 #       levels {1, 2} x horizon {0..5}). full = l2h3 (the defaults), H = 0 = l2h0 and
