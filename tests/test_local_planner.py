@@ -46,9 +46,9 @@ def walk(follower: FieldFollower, pose: Pose2D, plans: int = 60) -> str:
 
 
 def test_the_follower_never_walks_back_and_forth_between_two_cells():
-    # Before the second move was judged by the first move's rule (a move predicted to
-    # collide counts only when partial moves do), 9 of these 347 walks ended in a cycle:
-    # the two-move value counted a partial second move that the next plan would not take.
+    # While a partial second move could justify a first move that does not get lower, 9 of
+    # these 347 walks ended in a cycle: the next plan refused that partial move and went
+    # back, where the same reasoning led forward again.
     rng = np.random.default_rng(7)
     ends: dict[str, int] = {}
     for trial in range(40):

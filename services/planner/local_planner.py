@@ -65,6 +65,7 @@ class FieldFollower:
 
     def _best(self, pose: Pose2D, *, allow_partial: bool) -> list[str] | None:
         best: tuple[tuple[float, float, int], list[str]] | None = None
+        here = self.value(pose)
         for k in self._turn_options:
             turned, turns = self._turned(pose, k)
             first, collided = apply_action(self.grid, turned, "move_forward",
@@ -74,17 +75,19 @@ class FieldFollower:
                 continue
             first_value = self.value(first)
             value = first_value
+            # A first move that does not get lower must earn its place with a full second
+            # move. A partial second move (predicted to stop short at an obstacle) may rank
+            # first moves that descend anyway, but it must not justify one that does not:
+            # from there the next plan refuses that partial move while a full move back
+            # gets lower, and the agent walks between two cells for hundreds of steps
+            # (docs/BENCHMARKS.md, session 13).
+            uphill = first_value >= here
             for j in self._turn_options:
-                # The second move is judged by the first move's rule: one the motion model
-                # predicts to collide counts only when partial moves do. Otherwise a move
-                # is taken for a second move that the next plan will not make, and the
-                # agent walks back and forth between two cells (three `stuck` episodes of
-                # the far set, hundreds of steps each; docs/BENCHMARKS.md, session 13).
                 second, hit = apply_action(self.grid, self._turned(first, j)[0],
                                            "move_forward",
                                            forward_m=self.motion.forward_step_m,
                                            turn_rad=self._turn_rad)
-                if hit and not allow_partial:
+                if hit and uphill and not allow_partial:
                     continue
                 value = min(value, self.value(second))
             # Ties on the two-move value go to the better first move, then fewer turns:
@@ -93,7 +96,7 @@ class FieldFollower:
             key = (value, first_value, abs(k))
             if best is None or key < best[0]:
                 best = (key, turns + ["move_forward"])
-        if best is None or not math.isfinite(best[0][0]) or best[0][0] >= self.value(pose):
+        if best is None or not math.isfinite(best[0][0]) or best[0][0] >= here:
             return None
         return best[1]
 
