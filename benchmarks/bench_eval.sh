@@ -34,6 +34,10 @@ big_scenes() {  # the bigger houses of "big" and "far", generated once
   [ -d "$big/scenes" ] || $hsgnav scenes generate --count 12 --seed 500 --rooms 12-20 \
       --area-m2 200-400 --out "$big/scenes"
 }
+far15_episodes() {  # the 60 far episodes of "far", which "far30" extends
+  [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
+      --per-scene 5 --seed 501 --min-d0-m 15 --out "$big/far15.json.gz"
+}
 if [[ $what == big ]]; then
   big_scenes
   [ -f "$big/objectnav120.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
@@ -46,8 +50,7 @@ if [[ $what == big ]]; then
 fi
 if [[ $what == far ]]; then
   big_scenes
-  [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
-      --per-scene 5 --seed 501 --min-d0-m 15 --out "$big/far15.json.gz"
+  far15_episodes
   $hsgnav eval --episodes "$big/far15.json.gz" --scenes "$big/scenes" --max-steps 1000 \
       --workers "$workers" --no-progress --run hsg=hsg --run greedy-semantic=greedy-semantic \
       --run la=hsg:unexplored=lookahead "${@:4}" --out "$big/far15"
@@ -55,8 +58,7 @@ if [[ $what == far ]]; then
 fi
 if [[ $what == far30 ]]; then
   big_scenes
-  [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
-      --per-scene 5 --seed 501 --min-d0-m 15 --out "$big/far15.json.gz"
+  far15_episodes
   [ -f "$big/far30.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
       --per-scene 5 --seed 502 --min-d0-m 15 --extend "$big/far15.json.gz" \
       --out "$big/far30.json.gz"

@@ -111,11 +111,11 @@ def detectable_sr_pp(n: int, only_a: int, only_b: int) -> str:
     return f"{100 * 2.80 * (max(var, 0.0) / n) ** 0.5:.1f}"
 
 
-def within(row: dict, steps: int) -> tuple[float, float]:
+def within(row: dict, steps: int) -> tuple[bool, float]:
     """(success, SPL) of an episode had its budget been ``steps``."""
     m = row["metrics"]
     ok = bool(m["success"]) and m["steps"] <= steps
-    return float(ok), (float(m["spl"]) if ok else 0.0)
+    return ok, (float(m["spl"]) if ok else 0.0)
 
 
 def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
@@ -133,8 +133,8 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
              f"{steps} steps |", "|---|---:|---:|---:|---:|"]
     for name, rows in runs.items():
         cut = [within(r, steps) for r in rows.values()]
-        late = sum(bool(r["metrics"]["success"]) for r in rows.values()) - int(sum(
-            ok for ok, _ in cut))
+        late = sum(bool(r["metrics"]["success"]) for r in rows.values()) - sum(
+            ok for ok, _ in cut)
         lines.append(f"| {name} | {len(cut)} | {100 * statistics.mean(c[0] for c in cut):.1f}"
                      f" | {statistics.mean(c[1] for c in cut):.3f} | {late} |")
     if len(runs) > 1:
@@ -144,11 +144,11 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
             common = sorted(set(ra) & set(rb))
             wa = {e: within(ra[e], steps) for e in common}
             wb = {e: within(rb[e], steps) for e in common}
-            sr = paired_bootstrap([wa[e][0] - wb[e][0] for e in common])
+            sr = paired_bootstrap([float(wa[e][0]) - float(wb[e][0]) for e in common])
             spl = paired_bootstrap([wa[e][1] - wb[e][1] for e in common])
-            both = sum(bool(wa[e][0] and wb[e][0]) for e in common)
-            only_a = sum(bool(wa[e][0] and not wb[e][0]) for e in common)
-            only_b = sum(bool(wb[e][0] and not wa[e][0]) for e in common)
+            both = sum(wa[e][0] and wb[e][0] for e in common)
+            only_a = sum(wa[e][0] and not wb[e][0] for e in common)
+            only_b = sum(wb[e][0] and not wa[e][0] for e in common)
             lines.append(f"| {a} | {b} | {len(common)} | "
                          + (f"{interval(sr, 100, 1)} | {interval(spl, 1, 3)}" if common
                             else "- | -")

@@ -45,13 +45,14 @@ def walk(follower: FieldFollower, pose: Pose2D, plans: int = 60) -> str:
     return "long"
 
 
-def test_the_follower_never_walks_back_and_forth_between_two_cells():
-    # While a partial second move could justify a first move that does not get lower, 9 of
-    # these 347 walks ended in a cycle: the next plan refused that partial move and went
-    # back, where the same reasoning led forward again.
-    rng = np.random.default_rng(7)
+def walk_ends(grids: int = 40, seed: int = 7) -> dict[str, int]:
+    """How the walks end from 9 starts on each of ``grids`` random walled grids (the goal
+    in one corner), by :func:`walk`'s outcome. docs/BENCHMARKS.md (session 13) has these
+    counts for the follower before and after its fix:
+    ``python -c "from tests.test_local_planner import walk_ends; print(walk_ends())"``."""
+    rng = np.random.default_rng(seed)
     ends: dict[str, int] = {}
-    for trial in range(40):
+    for trial in range(grids):
         grid = walled_grid(rng, across=bool(trial % 2))
         goal = np.zeros(grid.shape, dtype=bool)
         goal[3:6, 24:27] = True
@@ -62,5 +63,13 @@ def test_the_follower_never_walks_back_and_forth_between_two_cells():
                     x, y = grid.cell_to_world(row, col)
                     end = walk(follower, Pose2D(x, y, 1.0))
                     ends[end] = ends.get(end, 0) + 1
+    return ends
+
+
+def test_the_follower_never_walks_back_and_forth_between_two_cells():
+    # While a partial second move could justify a first move that does not get lower, 9 of
+    # these 347 walks ended in a cycle: the next plan refused that partial move and went
+    # back, where the same reasoning led forward again.
+    ends = walk_ends()
     assert ends.get("cycle", 0) == 0 and ends.get("long", 0) == 0
     assert ends["goal"] >= 300
