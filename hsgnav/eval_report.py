@@ -182,9 +182,11 @@ def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLE
 
 def paired_differences(a: Run, b: Run) -> dict[str, dict[str, Any]]:
     """``a`` minus ``b`` on their common episodes: SR in percentage points and SPL, over
-    all common episodes and the long ones (d0 of ``a``)."""
+    all common episodes and the long ones (d0 of ``a``). The episodes are resampled in
+    sorted id order, as ``benchmarks/eval_stats.py`` does, so both give one interval for
+    one pair whatever the order of each run's file."""
     ma, mb = a.by_episode(), b.by_episode()
-    common = [e for e in ma if e in mb]
+    common = sorted(e for e in ma if e in mb)
     out = {}
     for _, key in SUBSETS:
         ids = common if key == "overall" else [

@@ -134,3 +134,33 @@ def test_within_steps_counts_a_success_only_if_it_came_by_then(tmp_path, capsys)
     assert "Within" not in capsys.readouterr().out      # only when asked
     with pytest.raises(SystemExit):
         load_script().main([str(a), "--within-steps", "0"])
+
+
+def test_the_report_and_the_stats_give_one_interval_for_one_pair(tmp_path, capsys):
+    """Both resample the common episodes in sorted id order, whatever each file's order."""
+    import json
+    import random
+
+    from hsgnav.eval_report import load_run, paired_differences
+
+    write_run(tmp_path, "a", "hsg", {}, {"e0": "success"})
+    write_run(tmp_path, "b", "greedy-semantic", {}, {"e0": "success"})
+    ids = [f"x{k:02d}" for k in range(40)]
+    draw = random.Random(3)
+    for name, order in (("a", draw.sample(ids, len(ids))), ("b", ids)):
+        path = tmp_path / name / "episodes.jsonl"
+        template = json.loads(path.read_text())
+        rows = []
+        for ep in order:
+            row = json.loads(json.dumps(template))
+            row["episode"]["episode_id"] = row["metrics"]["episode_id"] = ep
+            row["metrics"]["spl"] = draw.random() if name == "a" else 0.5
+            rows.append(row)
+        path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    spl = paired_differences(load_run(tmp_path / "a"), load_run(tmp_path / "b"))["overall"]["SPL"]
+    assert spl["n"] == 40 and spl["ci95"][0] < spl["mean"] < spl["ci95"][1]
+    load_script().main([str(tmp_path / "a"), str(tmp_path / "b"), "--within-steps", "500"])
+    row = next(line for line in capsys.readouterr().out.splitlines()
+               if line.startswith("| a | b | 40 |") and "[" in line)   # the paired row
+    lo, hi = spl["ci95"]
+    assert f"| {spl['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}] |" in row
