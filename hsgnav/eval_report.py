@@ -86,6 +86,8 @@ class Run:
     # service -> counter -> count, from run.json; None: not recorded (an older run)
     service_counters: Mapping[str, Mapping[str, int]] | None = None
     commit: str | None = None          # run.json's code commit; None: not recorded
+    # commit -> episodes it ran, from the lines' ``commit`` (run.json's for a line without)
+    episode_commits: Mapping[str, int] = field(default_factory=dict)
     # package -> version (hsgnav.evaluation.environment); None: not recorded
     environment: Mapping[str, str] | None = None
 
@@ -112,6 +114,7 @@ def load_run(run_dir: Path) -> Run:
     ids: list[str] = []
     error_list: list[tuple[str, str]] = []
     episodes: dict[str, Mapping[str, Any]] = {}
+    commits: dict[str, int] = {}
     path = run_dir / "episodes.jsonl"
     lines = path.read_text(encoding="utf-8").splitlines() if path.is_file() else []
     for i, line in enumerate(lines):
@@ -122,6 +125,10 @@ def load_run(run_dir: Path) -> Run:
         ep_id = str(ep.get("episode_id", f"line{i + 1}"))
         ids.append(ep_id)
         episodes.setdefault(ep_id, ep)
+        line_commit = row.get("commit") if isinstance(row.get("commit"), str) else None
+        if line_commit or meta.get("commit"):
+            key = str(line_commit or meta.get("commit"))
+            commits[key] = commits.get(key, 0) + 1
         if row.get("metrics") is None:
             error_list.append((ep_id, str(row.get("error") or "no metrics")))
         else:
@@ -132,7 +139,8 @@ def load_run(run_dir: Path) -> Run:
                metrics=tuple(metrics),
                errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
                episodes=episodes, service_counters=meta.get("service_counters"),
-               commit=meta.get("commit"), environment=meta.get("environment"))
+               commit=meta.get("commit"), environment=meta.get("environment"),
+               episode_commits=dict(sorted(commits.items())))
 
 
 def load_runs(out_dir: Path) -> list[Run]:
@@ -511,6 +519,14 @@ def _irregular_section(runs: Sequence[Run]) -> list[str]:
     return lines + [markdown_table(("run", "event", "count"), rows), ""]
 
 
+def _commit_text(run: Run) -> str:
+    """The run's commit, or each commit with its episodes when a ``--resume`` at other code
+    mixed them (such a run is not one experiment unless the agents' code is the same)."""
+    if len(run.episode_commits) > 1:
+        return ", ".join(f"{c} ({n})" for c, n in run.episode_commits.items())
+    return run.commit or "-"
+
+
 def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
                       reference: str | None = None) -> Path:
     """``out_dir/report.md`` (+ ``failures.csv`` and the PNGs) over ``runs``, by default
@@ -530,7 +546,7 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
         path.write_text("\n".join(lines), encoding="utf-8")
         return path
     run_rows = [(r.name, r.agent, r.detector, _settings_text(r.settings),
-                 str(len(r.episode_ids)), str(r.errors), r.commit or "-") for r in runs]
+                 str(len(r.episode_ids)), str(r.errors), _commit_text(r)) for r in runs]
     lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
                                              "episodes", "errors", "commit"), run_rows), ""]
     lines += ["## Table 1: results", "",

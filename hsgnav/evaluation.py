@@ -21,8 +21,9 @@ running is reported as an error and the run goes on.
 
 Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, pictures/}``
 (``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
-from the episodes it finished; ``run.json`` has the code's commit (``code_version``), the
-package versions and CPU (``environment``) and every service's counters, summed over
+from the episodes it finished; ``run.json`` has the code's commit (``code_version``) and,
+as ``episode_commits``, that of each episode (each line of ``episodes.jsonl`` names it, so
+a run resumed at other code says so), the package versions and CPU (``environment``) and every service's counters, summed over
 the run's pipelines, as ``service_counters``: what
 :mod:`hsgnav.eval_report` lists as irregular events, e.g. a bounded wait that ran out,
 says a result may depend on the machine's load),
@@ -44,7 +45,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from hsgnav.episodes.model import Episode
@@ -380,10 +381,13 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     run_dir = out_dir / spec.name
     run_dir.mkdir(parents=True, exist_ok=True)
     partial = run_dir / "episodes.partial.jsonl"
+    commit = code_version()
     kept = {}
     if resume:
-        kept = read_result_lines(run_dir / "episodes.jsonl", episodes)
-        kept.update(read_result_lines(partial, episodes))
+        # lines written before they recorded their commit take the earlier run.json's
+        earlier = _recorded_commit(run_dir / "run.json")
+        kept = read_result_lines(run_dir / "episodes.jsonl", episodes, earlier)
+        kept.update(read_result_lines(partial, episodes, earlier))
         if kept:
             print(f"run {spec.name}: {len(kept)} of {len(episodes)} episodes kept from "
                   f"an earlier run ({run_dir})")
@@ -413,7 +417,7 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         bar.write(stream_line(result_row(result)), file=sys.stdout)
         bar.update(1)
         with partial.open("a", encoding="utf-8") as fh:
-            fh.write(result_line(spec.name, result))
+            fh.write(result_line(spec.name, replace(result, commit=commit)))
 
     counters: dict[str, dict[str, int]] = {}
 
@@ -431,7 +435,7 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         for p in pipelines:
             p.stop()
         bar.close()
-    new = [r for chunk in per_worker for r in chunk]
+    new = [replace(r, commit=commit) for chunk in per_worker for r in chunk]
     return _finish(spec, episodes_all, [*kept.values(), *new], run_dir=run_dir,
                    scenes_dir=scenes_dir, detector=detector, workers=len(chunks),
                    max_steps=max_steps, wall_s=time.monotonic() - start,
@@ -457,6 +461,8 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
          "commit": code_version(), "environment": environment(),
+         # the commit that ran each episode: more than one after a --resume at other code
+         "episode_commits": episode_commits(results),
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
          # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
          # wall times add up across invocations
@@ -472,6 +478,24 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     print(markdown_table(SUMMARY_HEADER, summary_rows(spec.name, summary)))
     print(f"{len(results)} episodes in {wall_s:.1f} s")
     return results
+
+
+def _recorded_commit(run_json: Path) -> str | None:
+    """The ``commit`` of an earlier invocation's ``run.json``; None without one."""
+    try:
+        commit = json.loads(run_json.read_text(encoding="utf-8")).get("commit")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return commit if isinstance(commit, str) else None
+
+
+def episode_commits(results: Sequence) -> dict[str, int]:
+    """Commit -> the number of ``results`` it ran (``unrecorded`` for those without)."""
+    counts: dict[str, int] = {}
+    for r in results:
+        key = r.commit or "unrecorded"
+        counts[key] = counts.get(key, 0) + 1
+    return dict(sorted(counts.items()))
 
 
 def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir: Path,

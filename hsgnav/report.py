@@ -105,16 +105,19 @@ def result_line(agent: str, r: EpisodeResult) -> str:
     """One line of ``episodes.jsonl``."""
     line = {"agent": agent, "episode": r.episode.to_dict(), "wall_s": r.wall_s,
             "error": r.error, "metrics": msgspec.to_builtins(r.metrics) if r.metrics else None}
+    if r.commit is not None:
+        line["commit"] = r.commit
     return json.dumps(line, sort_keys=True) + "\n"
 
 
-def read_result_lines(path: str | Path, episodes: Sequence[Episode]
-                      ) -> dict[str, EpisodeResult]:
+def read_result_lines(path: str | Path, episodes: Sequence[Episode],
+                      commit: str | None = None) -> dict[str, EpisodeResult]:
     """The episodes of ``episodes`` that an ``episodes.jsonl`` file already holds with
     metrics, by episode id (for resuming a run). A line whose episode differs from the one
     of the same id in ``episodes`` (another episode file), a line without metrics (an
     error: run it again) and a line that does not parse (a run killed mid-write) are
-    skipped."""
+    skipped. A line's ``commit`` is kept; ``commit`` is the one of a line without it (a
+    line written before lines had one)."""
     from hsgnav.contracts.messages import EpisodeMetrics
 
     wanted = {e.episode_id: e for e in episodes}
@@ -134,7 +137,10 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode]
         except (ValueError, KeyError, TypeError, msgspec.ValidationError):
             continue
         done[episode.episode_id] = EpisodeResult(episode, metrics, None,
-                                                 float(line.get("wall_s", 0.0)))
+                                                 float(line.get("wall_s", 0.0)),
+                                                 commit=recorded if isinstance(
+                                                     recorded := line.get("commit"), str)
+                                                 else commit)
     return done
 
 

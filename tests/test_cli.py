@@ -188,15 +188,26 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     run_dir = tmp_path / "out" / "oracle"
     first = (run_dir / "episodes.jsonl").read_text()
     assert not (run_dir / "episodes.partial.jsonl").exists()
-    # A run killed midway: its partial file holds e0 and half a line.
+    now = json.loads((run_dir / "run.json").read_text())["commit"]
+    assert json.loads(first)["commit"] == now                   # each line names its code
+    # A run killed midway: its partial file holds e0 and half a line. Its e0 line predates
+    # lines naming their commit, so it takes the earlier run.json's.
     (run_dir / "episodes.jsonl").unlink()
-    (run_dir / "episodes.partial.jsonl").write_text(first + '{"agent": "oracle", "epi')
+    old = {k: v for k, v in json.loads(first).items() if k != "commit"}
+    (run_dir / "episodes.partial.jsonl").write_text(
+        json.dumps(old, sort_keys=True) + "\n" + '{"agent": "oracle", "epi')
+    meta = json.loads((run_dir / "run.json").read_text())
+    (run_dir / "run.json").write_text(json.dumps({**meta, "commit": "0123456789ab"}))
     capsys.readouterr()
     assert main([*args, "--resume"]) == 0
     assert "1 of 2 episodes kept" in capsys.readouterr().out
     rows = [json.loads(line) for line in (run_dir / "episodes.jsonl").read_text().splitlines()]
     assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
-    assert json.dumps(rows[0], sort_keys=True) + "\n" == first   # kept as it was
+    assert rows[0] == {**old, "commit": "0123456789ab"}          # kept as it was
+    assert rows[1]["commit"] == now
     assert all(r["metrics"]["success"] for r in rows)
     meta = json.loads((run_dir / "run.json").read_text())
     assert meta["episodes_wall_s"] == pytest.approx(sum(r["wall_s"] for r in rows), abs=0.1)
+    assert meta["commit"] == now
+    assert meta["episode_commits"] == dict(sorted({"0123456789ab": 1, now: 1}.items()))
+    assert load_run(run_dir).episode_commits == meta["episode_commits"]

@@ -248,6 +248,14 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
     runs = section(report, "Runs")
     assert table_rows(runs, "hsg")[0][-1] == "0123456789ab"     # run.json's commit
     assert table_rows(runs, "l2h0")[0][-1] == "-"               # an older run: none
+    # a run resumed at other code names each commit with its episodes
+    path = tmp_path / "hsg" / "episodes.jsonl"
+    rows = [json.loads(line) for line in path.read_text().splitlines()]
+    rows[1]["commit"] = "fedcba987654"
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    write_eval_report(tmp_path, reference="hsg")
+    runs = section((tmp_path / "report.md").read_text(), "Runs")
+    assert table_rows(runs, "hsg")[0][-1] == "0123456789ab (1), fedcba987654 (1)"
     table3 = section(report, "Table 3")
     assert table_rows(table3, "l2h0")[0][1] == "horizon=0"
     assert table_rows(table3, "l2h0")[0][7].startswith("-50.0")
