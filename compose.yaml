@@ -1,6 +1,8 @@
 # hsgnav: one Zenoh router plus one container per service, all from one image.
-#   docker compose up --build   # router, sim, mapper, planner (fbe), vlm_gateway (offline),
-#                               # runner (demo episodes)
+#   docker compose up --build   # router, sim, mapper, hsg, vlm_gateway (offline), planner
+#                               # (the paper's agent, hsg), runner (demo episodes)
+#   AGENT=fbe docker compose up --build      # a baseline instead: fbe | greedy-semantic |
+#                                            # oracle (labelled: reads ground truth)
 # With a model server for the gateway (see docs/VLM.md), e.g. Ollama or vLLM:
 #   VLM_BACKEND=openai docker compose --profile ollama up --build
 #   VLM_BACKEND=openai OPENAI_BASE_URL=http://vllm:8000/v1 \
@@ -56,8 +58,8 @@ services:
     command: ["hsgnav", "planner"]
     environment:
       <<: *hsgnav-env
-      HSGNAV_PLANNER__AGENT: fbe
-    depends_on: [router, sim, mapper]
+      HSGNAV_PLANNER__AGENT: ${AGENT:-hsg}
+    depends_on: [router, sim, mapper, hsg]
 
   vlm_gateway:
     image: hsgnav:0.1.0
@@ -102,11 +104,11 @@ services:
   runner:
     image: hsgnav:0.1.0
     # Generates the demo houses and episodes into /data if missing, then runs them.
-    command: ["hsgnav", "run", "--data", "/data", "--prepare-demo", "--agent", "fbe"]
+    command: ["hsgnav", "run", "--data", "/data", "--prepare-demo", "--agent", "${AGENT:-hsg}"]
     environment:
       <<: *hsgnav-env
     volumes: ["./data:/data"]
-    depends_on: [router, sim, mapper, planner]
+    depends_on: [router, sim, mapper, hsg, vlm_gateway, planner]
 
 volumes:
   ollama: {}

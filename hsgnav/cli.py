@@ -1,6 +1,6 @@
 """The ``hsgnav`` command: everything a user does, one subcommand each.
 
-    hsgnav demo                          houses + episodes + oracle over Zenoh, metrics
+    hsgnav demo                          houses + episodes; hsg, fbe, oracle over Zenoh
     hsgnav scenes generate|show          seeded houses; a labelled top-down PNG
     hsgnav episodes generate             ObjectNav episodes with FMM geodesics
     hsgnav eval --episodes F --scenes D  run a set through the services, write tables
@@ -253,6 +253,17 @@ def run_with_services(episodes, *, data_dir: Path, scenes_dir: Path, agent: str,
     return 0 if all(r.metrics is not None for r in results) else 1
 
 
+DEMO_AGENTS = {
+    "hsg": "hsg, the paper's (scene graph + belief POUCT; sim, mapper, hsg, vlm_gateway and "
+           "planner processes, offline prior, noisy detector)",
+    "greedy-semantic": "greedy-semantic (VLFM-like: the best-valued frontier, no look-ahead; "
+                       "the same five processes)",
+    "fbe": "frontier exploration (the nearest frontier; sim, mapper and planner processes, "
+           "noisy detector)",
+    "oracle": "oracle (ground truth: a labelled upper bound)",
+}
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
 
@@ -262,8 +273,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     episodes = load_episodes(episodes_file)
     codes = []
     for agent in args.agents:
-        what = ("frontier exploration (sim, mapper and planner processes, noisy detector)"
-                if agent == "fbe" else "oracle (ground truth: a labelled upper bound)")
+        what = DEMO_AGENTS[agent]
         print(f"\ndemo: {len(episodes)} ObjectNav episodes in {args.houses} houses "
               f"({data_dir}), agent {what}")
         name = agent if agent == "oracle" else f"{agent}_noisy"
@@ -390,14 +400,15 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("-v", "--verbose", action="store_true")
     sub = parser.add_subparsers(dest="command", required=True)
 
-    demo = sub.add_parser("demo", help="oracle ObjectNav episodes end to end over Zenoh")
+    demo = sub.add_parser("demo", help="hsg, fbe and the oracle on ObjectNav episodes over "
+                                       "Zenoh")
     demo.add_argument("--data", default="runs/demo", help="working folder (default %(default)s)")
     demo.add_argument("--houses", type=int, default=DEMO_HOUSES)
     demo.add_argument("--per-house", type=int, default=DEMO_EPISODES_PER_HOUSE)
     demo.add_argument("--seed", type=int, default=DEMO_SEED)
     demo.add_argument("--max-steps", type=int, default=500)
-    demo.add_argument("--agents", nargs="+", default=["fbe", "oracle"],
-                      choices=sorted(AGENT_SERVICES))
+    demo.add_argument("--agents", nargs="+", default=["hsg", "fbe", "oracle"],
+                      choices=sorted(DEMO_AGENTS))
     demo.set_defaults(func=cmd_demo)
 
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(

@@ -10,8 +10,8 @@ containers and one host:
 - a bind-mounted container path (``./data:/data``) → the host folder given as ``data_dir``;
 - the ``hsgnav`` executable → this interpreter's ``-m hsgnav``;
 - compose's variable interpolation (``${VAR}``, ``${VAR:-default}``, ``${VAR-default}``,
-  ``$$``) is applied from this process's environment plus ``extra_env``, as
-  ``docker compose`` would from the shell's.
+  ``$$``) is applied to the command and the environment from this process's environment
+  plus ``extra_env``, as ``docker compose`` would from the shell's.
 
 Processes stop with SIGTERM and are killed if still alive after the grace period.
 """
@@ -152,10 +152,10 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
         if not command or isinstance(command, str):
             raise ValueError(f"compose service '{name}' needs a list-form command "
                              "(or x-local-command)")
-        argv = [rewriter(str(a)) for a in command]
+        variables = {**os.environ, **(extra_env or {})}
+        argv = [rewriter(interpolate(str(a), variables)) for a in command]
         if argv[0] == "hsgnav":
             argv = [sys.executable, "-m", "hsgnav", *argv[1:]]
-        variables = {**os.environ, **(extra_env or {})}
         env = {k: rewriter(interpolate(v, variables))
                for k, v in _environment(service.get("environment")).items()}
         env.update(extra_env or {})

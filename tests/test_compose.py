@@ -45,8 +45,18 @@ def test_every_hsgnav_command_in_compose_parses_with_our_cli():
             continue  # optional third-party model servers (Ollama, vLLM)
         command = service.get("x-local-command") or service["command"]
         assert command[0] == "hsgnav", name
-        args = parser.parse_args(command[1:])
+        args = parser.parse_args([interpolate(a, {}) for a in command[1:]])  # the defaults
         assert callable(args.func)
+
+
+def test_compose_runs_the_papers_agent_unless_agent_names_a_baseline(tmp_path):
+    compose = load_compose(default_compose_path())
+    for environ, agent in (({}, "hsg"), ({"AGENT": "fbe"}, "fbe")):
+        specs, _ = launch_specs(compose, ["planner", "runner"], data_dir=tmp_path,
+                                extra_env=environ)
+        planner, runner = specs
+        assert planner.env["HSGNAV_PLANNER__AGENT"] == agent
+        assert runner.argv[runner.argv.index("--agent") + 1] == agent
 
 
 def test_launcher_rewrites_container_endpoints_and_mounts(tmp_path):

@@ -34,11 +34,11 @@ def test_compose_services_run_demo_episodes_as_separate_processes(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| demo_")]
     assert len(rows) == 2 and not any("error" in row for row in rows), proc.stdout
-    assert "| fbe " in proc.stdout
+    assert "| hsg " in proc.stdout          # compose's default agent: the paper's
     assert codes == {"sim": 0, "mapper": 0, "hsg": 0, "planner": 0, "vlm_gateway": 0,
                      "router": 0}
     assert stop_s < 5.0 * 2  # two groups (services, then router), each within 5 s
-    results = tmp_path / "results" / "fbe"
+    results = tmp_path / "results" / "hsg"
     lines = (results / "episodes.jsonl").read_text().splitlines()
     assert all(json.loads(line)["metrics"]["steps"] > 0 for line in lines)
     assert len(list((results / "pictures").glob("*.png"))) == 2
