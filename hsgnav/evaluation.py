@@ -23,8 +23,8 @@ Results: ``OUT/NAME/{run.json, episodes.jsonl, summary.json, summary.md, picture
 (``episodes.partial.jsonl`` while it runs: with ``--resume`` a run killed midway goes on
 from the episodes it finished; ``run.json`` has the code's commit (``code_version``) and,
 as ``episode_commits``, that of each episode (each line of ``episodes.jsonl`` names it, so
-a run resumed at other code says so), the package versions and CPU (``environment``) and every service's counters, summed over
-the run's pipelines, as ``service_counters``: what
+a run resumed at other code says so), the package versions and CPU (``environment``)
+and every service's counters, summed over the run's pipelines, as ``service_counters``: what
 :mod:`hsgnav.eval_report` lists as irregular events, e.g. a bounded wait that ran out,
 says a result may depend on the machine's load),
 service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
