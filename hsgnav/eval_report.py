@@ -29,6 +29,7 @@ same episodes.
 from __future__ import annotations
 
 import argparse
+import collections
 import csv
 import functools
 import itertools
@@ -114,7 +115,7 @@ def load_run(run_dir: Path) -> Run:
     ids: list[str] = []
     error_list: list[tuple[str, str]] = []
     episodes: dict[str, Mapping[str, Any]] = {}
-    commits: dict[str, int] = {}
+    commits: collections.Counter[str] = collections.Counter()
     path = run_dir / "episodes.jsonl"
     lines = path.read_text(encoding="utf-8").splitlines() if path.is_file() else []
     for i, line in enumerate(lines):
@@ -125,10 +126,9 @@ def load_run(run_dir: Path) -> Run:
         ep_id = str(ep.get("episode_id", f"line{i + 1}"))
         ids.append(ep_id)
         episodes.setdefault(ep_id, ep)
-        line_commit = row.get("commit") if isinstance(row.get("commit"), str) else None
-        if line_commit or meta.get("commit"):
-            key = str(line_commit or meta.get("commit"))
-            commits[key] = commits.get(key, 0) + 1
+        commit = row.get("commit") if isinstance(row.get("commit"), str) else meta.get("commit")
+        if commit:
+            commits[str(commit)] += 1
         if row.get("metrics") is None:
             error_list.append((ep_id, str(row.get("error") or "no metrics")))
         else:

@@ -44,6 +44,7 @@ import re
 import subprocess
 import sys
 import time
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -399,7 +400,7 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     if not todo:
         return _finish(spec, episodes, list(kept.values()), run_dir=run_dir,
                        scenes_dir=scenes_dir, detector=detector, workers=0,
-                       max_steps=max_steps, wall_s=0.0, pictures=False)
+                       max_steps=max_steps, wall_s=0.0, pictures=False, commit=commit)
     episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
     pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
@@ -439,12 +440,12 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     return _finish(spec, episodes_all, [*kept.values(), *new], run_dir=run_dir,
                    scenes_dir=scenes_dir, detector=detector, workers=len(chunks),
                    max_steps=max_steps, wall_s=time.monotonic() - start,
-                   pictures=pictures, drawn=new, counters=counters)
+                   pictures=pictures, commit=commit, drawn=new, counters=counters)
 
 
 def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_dir: Path,
             scenes_dir: Path, detector: str, workers: int, max_steps: int, wall_s: float,
-            pictures: bool, drawn: list | None = None,
+            pictures: bool, commit: str | None, drawn: list | None = None,
             counters: dict[str, dict[str, int]] | None = None) -> list:
     """The run's files, in the episode file's order; the partial file goes."""
     from hsgnav.report import (
@@ -460,7 +461,7 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     summary = write_results(run_dir, spec.name, results)
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
-         "commit": code_version(), "environment": environment(),
+         "commit": commit, "environment": environment(),
          # the commit that ran each episode: more than one after a --resume at other code
          "episode_commits": episode_commits(results),
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
@@ -491,11 +492,7 @@ def _recorded_commit(run_json: Path) -> str | None:
 
 def episode_commits(results: Sequence) -> dict[str, int]:
     """Commit -> the number of ``results`` it ran (``unrecorded`` for those without)."""
-    counts: dict[str, int] = {}
-    for r in results:
-        key = r.commit or "unrecorded"
-        counts[key] = counts.get(key, 0) + 1
-    return dict(sorted(counts.items()))
+    return dict(sorted(Counter(r.commit or "unrecorded" for r in results).items()))
 
 
 def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir: Path,
