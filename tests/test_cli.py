@@ -211,3 +211,12 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     assert meta["commit"] == now
     assert meta["episode_commits"] == dict(sorted({"0123456789ab": 1, now: 1}.items()))
     assert load_run(run_dir).episode_commits == meta["episode_commits"]
+
+
+def test_the_demo_describes_every_agent():
+    """``hsgnav demo --agents`` offers each agent the evaluation knows, with its line."""
+    from hsgnav.cli import DEMO_AGENTS, build_parser
+    from hsgnav.evaluation import AGENT_SERVICES
+
+    assert set(DEMO_AGENTS) == set(AGENT_SERVICES)
+    assert build_parser().parse_args(["demo"]).agents == ["hsg", "fbe", "oracle"]
