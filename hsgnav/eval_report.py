@@ -53,7 +53,7 @@ from hsgnav.metrics import (
     summarize,
     wilson_ci95,
 )
-from hsgnav.report import format_stat, markdown_table
+from hsgnav.report import format_stat, line_commit, markdown_table
 from hsgnav.runtime.config import COMMON_KEYS
 
 BASELINE_AGENTS = ("fbe", "greedy-semantic")
@@ -126,7 +126,7 @@ def load_run(run_dir: Path) -> Run:
         ep_id = str(ep.get("episode_id", f"line{i + 1}"))
         ids.append(ep_id)
         episodes.setdefault(ep_id, ep)
-        commit = row.get("commit") if isinstance(row.get("commit"), str) else meta.get("commit")
+        commit = line_commit(row, meta.get("commit"))
         if commit:
             commits[str(commit)] += 1
         if row.get("metrics") is None:

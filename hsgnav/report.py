@@ -138,10 +138,15 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode],
             continue
         done[episode.episode_id] = EpisodeResult(episode, metrics, None,
                                                  float(line.get("wall_s", 0.0)),
-                                                 commit=recorded if isinstance(
-                                                     recorded := line.get("commit"), str)
-                                                 else commit)
+                                                 commit=line_commit(line, commit))
     return done
+
+
+def line_commit(line: dict, default: str | None) -> str | None:
+    """The commit an ``episodes.jsonl`` line names, or ``default`` for a line that names
+    none (written before lines had one: its run's ``run.json`` commit)."""
+    recorded = line.get("commit")
+    return recorded if isinstance(recorded, str) else default
 
 
 def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResult]
