@@ -120,7 +120,7 @@ def _episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int, yaw_rad
     euclidean_m = _nearest_euclidean_m(grid, goal.view_points, x, y)
     info = {"geodesic_distance_m": round(float(goal.field_m[row, col]), 4),
             "euclidean_distance_m": round(euclidean_m, 4),
-            "num_view_points": int(goal.view_points.sum())}
+            "num_view_points": int(goal.view_points.sum()), "family": scene.family}
     return Episode(episode_id=f"{scene.id}_ep{index:03d}", scene_id=scene.id,
                    task="objectnav", start_position=(x, y), start_yaw_rad=yaw_rad,
                    object_category=goal.category, goal_object_ids=goal.object_ids,
@@ -134,8 +134,8 @@ def generate_episodes(scene: Scene, *, count: int, seed: int,
     """``count`` ObjectNav episodes (fewer only when the house has no valid start, i.e.
     none with d0 >= ``min_d0_m``: then none), numbered from ``first_index``
     (``house_0000_ep005`` …; only the ids depend on it). ``info`` holds
-    geodesic_distance_m (d0), euclidean_distance_m (start to the nearest goal view point)
-    and num_view_points."""
+    geodesic_distance_m (d0), euclidean_distance_m (start to the nearest goal view point),
+    num_view_points and the house's family (:attr:`Scene.family`)."""
     check_min_d0(min_d0_m)
     grid = grid if grid is not None else build_nav_grid(scene)
     component = largest_component(grid.navigable)

@@ -74,6 +74,14 @@ class Scene:
     objects: tuple[SceneObject, ...]
     extra: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
+    @property
+    def family(self) -> str:
+        """The house family the generator drew (``generator.family`` in the file), or
+        ``custom`` for a scene that does not say (a user's own file)."""
+        meta = self.extra.get("generator")
+        family = meta.get("family") if isinstance(meta, dict) else None
+        return family if isinstance(family, str) and family else "custom"
+
     def object_by_id(self, object_id: str) -> SceneObject:
         for obj in self.objects:
             if obj.id == object_id:
@@ -227,6 +235,7 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         "walls": [{"a": list(w.a), "b": list(w.b), "thickness_m": w.thickness_m}
                   for w in scene.walls],
         "objects": [obj(o) for o in scene.objects],
+        **scene.extra,  # a file's own fields (the generator's ``generator`` record) kept
     }
 
 
