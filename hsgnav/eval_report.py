@@ -4,9 +4,12 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
 "settings"}``) and ``episodes.jsonl`` (``hsgnav.report.write_results``). From all of them
 :func:`write_eval_report` writes ``OUT/report.md`` with
 
-* Table 1: n, SR, SPL, SoftSPL, DTG per run, over all episodes and over d0 > 10 m;
+* Table 1: n, SR, SPL, SoftSPL, DTG and the share of wrong stops per run, over all
+  episodes and over d0 > 10 m;
 * paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy-semantic``)
   on the episodes both have, with a paired bootstrap 95 % interval;
+* the same per d0 bin and per house family (:mod:`hsgnav.breakdown`), with the paired
+  differences per bin and family and ``breakdown.png`` (SR and SPL against d0);
 * Table 3: the ``hsg`` runs that differ from the first ``hsg`` run in one setting (the
   ablations), on d0 > 10 m, with their paired difference to it;
 * the level × horizon curve (Fig. 4) when ``hsg`` runs differ only in ``horizon`` and
@@ -19,7 +22,8 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
   are, the run's results may depend on the machine's load (the same seed need not give
   the same episodes again) or a service misbehaved;
 
-and ``table1.png``, ``failures.png`` and (when it applies) ``curve.png`` beside it.
+and ``table1.png``, ``breakdown.png``, ``failures.png`` and (when it applies) ``curve.png``
+beside it.
 ``python -m hsgnav.eval_report OUT`` rewrites all of it from the run directories;
 ``--with RUN_DIR`` adds a run from elsewhere (a baseline of the main evaluation), cut to
 the episodes of OUT's runs, so that an ablation set is compared with the baselines on the
@@ -43,17 +47,26 @@ from typing import Any
 import msgspec
 import numpy as np
 
+from hsgnav import breakdown as bd
 from hsgnav.contracts.messages import EpisodeMetrics
 from hsgnav.metrics import (
     CATEGORIES,
     LONG_EPISODE_D0_M,
+    UNIT_RANGE,
     failure_category,
     failure_counts,
     mean_ci95,
     summarize,
     wilson_ci95,
 )
-from hsgnav.report import format_stat, line_commit, markdown_table
+from hsgnav.report import (
+    WRONG_STOP_COLUMN,
+    breakdown_header,
+    breakdown_row,
+    format_stat,
+    line_commit,
+    markdown_table,
+)
 from hsgnav.runtime.config import COMMON_KEYS
 
 BASELINE_AGENTS = ("fbe", "greedy-semantic")
@@ -97,6 +110,10 @@ class Run:
         return {f"{service}: {key}": n
                 for service, counters in sorted((self.service_counters or {}).items())
                 for key, n in sorted(counters.items()) if n > 0 and IRREGULAR.search(key)}
+
+    def families(self) -> dict[str, str]:
+        """Episode id -> house family (:func:`hsgnav.breakdown.episode_family`)."""
+        return {e: bd.episode_family(ep) for e, ep in self.episodes.items()}
 
     def by_episode(self) -> dict[str, EpisodeMetrics]:
         """Episode id -> metrics (the first line of an id counts)."""
@@ -188,6 +205,17 @@ def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLE
     return {"mean": mean, "ci95": [float(lo), float(hi)], "n": int(d.size)}
 
 
+def _paired(ma: Mapping[str, EpisodeMetrics], mb: Mapping[str, EpisodeMetrics],
+            ids: Sequence[str]) -> dict[str, Any]:
+    """n, and the bootstrap of the differences in SR (percentage points) and SPL over
+    ``ids``: each a mean of per-episode differences in [-100, 100] pp and [-1, 1], so
+    the percentile interval stays in those ranges."""
+    return {"n": len(ids),
+            "SR_pp": paired_bootstrap([100.0 * (float(ma[e].success) - float(mb[e].success))
+                                       for e in ids]),
+            "SPL": paired_bootstrap([ma[e].spl - mb[e].spl for e in ids])}
+
+
 def paired_differences(a: Run, b: Run) -> dict[str, dict[str, Any]]:
     """``a`` minus ``b`` on their common episodes: SR in percentage points and SPL, over
     all common episodes and the long ones (d0 of ``a``). The episodes are resampled in
@@ -199,13 +227,18 @@ def paired_differences(a: Run, b: Run) -> dict[str, dict[str, Any]]:
     for _, key in SUBSETS:
         ids = common if key == "overall" else [
             e for e in common if ma[e].d0_m > LONG_EPISODE_D0_M]
-        out[key] = {
-            "n": len(ids),
-            "SR_pp": paired_bootstrap([100.0 * (float(ma[e].success) - float(mb[e].success))
-                                       for e in ids]),
-            "SPL": paired_bootstrap([ma[e].spl - mb[e].spl for e in ids]),
-        }
+        out[key] = _paired(ma, mb, ids)
     return out
+
+
+def paired_by_group(a: Run, b: Run) -> dict[str, dict[str, dict[str, Any]]]:
+    """:func:`paired_differences` in each d0 bin and house family
+    (:func:`hsgnav.breakdown.group`, by ``a``'s d0 and family), in sorted id order."""
+    ma, mb = a.by_episode(), b.by_episode()
+    common = [ma[e] for e in sorted(ma) if e in mb]
+    return {by: {label: _paired(ma, mb, [m.episode_id for m in items])
+                 for label, items in cells.items()}
+            for by, cells in bd.group(common, a.families()).items()}
 
 
 def _verdict(diff: Mapping[str, Any]) -> str:
@@ -308,7 +341,8 @@ def curve_runs(runs: Sequence[Run]) -> list[Run]:
 
 # --- the report --------------------------------------------------------------------------
 
-TABLE1_HEADER = ("run", "agent", "detector", "n", "errors", "SR %", "SPL", "SoftSPL", "DTG m")
+TABLE1_HEADER = ("run", "agent", "detector", "n", "errors", "SR %", "SPL", "SoftSPL", "DTG m",
+                 WRONG_STOP_COLUMN)
 
 
 def _table1(runs: Sequence[Run], summaries: Sequence[dict]) -> list[str]:
@@ -320,7 +354,8 @@ def _table1(runs: Sequence[Run], summaries: Sequence[dict]) -> list[str]:
             rows.append((r.name, r.agent, r.detector, str(b["count"]),
                          str(r.errors) if key == "overall" else "",
                          format_stat(b["SR"], 100, 1), format_stat(b["SPL"]),
-                         format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2)))
+                         format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2),
+                         format_stat(b["wrong_stop"], 100, 1)))
         lines += [f"### Episodes: {subset}", "", markdown_table(TABLE1_HEADER, rows), ""]
     return lines
 
@@ -344,6 +379,45 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
                              format_stat(d["SPL"]), _verdict(d)))
     header = ("hsg run", "baseline run", "subset", "n common", "ΔSR pp", "ΔSPL", "verdict")
     return lines + [markdown_table(header, rows), ""]
+
+
+def _breakdown_section(out_dir: Path, runs: Sequence[Run]) -> list[str]:
+    """Per run, the figures of Table 1 in each d0 bin and house family, the figure of SR
+    and SPL against d0 (``breakdown.png``), and the paired differences per bin and
+    family."""
+    cells = [bd.breakdown(r.metrics, r.families()) for r in runs]
+    edges = ", ".join(f"{e:g}" for e in bd.D0_BIN_EDGES_M)
+    lines = ["## By start distance and house family", "",
+             f"d0: the geodesic start distance (`metrics.d0_m`), in the bins "
+             f"{', '.join(bd.d0_bin_labels())} m (lower edges {edges}); family: the house "
+             f"family the episode records (`custom` for a line from before episodes "
+             f"recorded it). Intervals and wrong stops as in Table 1.", ""]
+    for by, title in (("d0_m", "d0"), ("family", "house family")):
+        labels = list(dict.fromkeys(label for c in cells for label in c[by]))
+        rows = [breakdown_row(label, r.name, c[by][label]) for label in labels
+                for r, c in zip(runs, cells, strict=True) if label in c[by]]
+        lines += [f"### By {title}", "", markdown_table(breakdown_header(by, "run"), rows), ""]
+        if by == "d0_m":
+            plot_breakdown(out_dir / "breakdown.png", runs, cells)
+            lines += ["![SR and SPL against d0 per run](breakdown.png)", ""]
+    return lines + _paired_by_group_table(runs)
+
+
+def _paired_by_group_table(runs: Sequence[Run]) -> list[str]:
+    hsg = [r for r in runs if r.agent == "hsg"]
+    base = [r for r in runs if r.agent in BASELINE_AGENTS]
+    if not hsg or not base:
+        return []
+    rows = []
+    for a, b in itertools.product(hsg, base):
+        for by, cells in paired_by_group(a, b).items():
+            rows += [(a.name, b.name, f"{by.removesuffix('_m')} {label}", str(d["n"]),
+                      format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"]), _verdict(d))
+                     for label, d in cells.items()]
+    header = ("hsg run", "baseline run", "group", "n common", "ΔSR pp", "ΔSPL", "verdict")
+    return ["### Paired differences by d0 and family (hsg − baseline)", "",
+            "As in the paired differences above, on the common episodes of each d0 bin "
+            "and family (the hsg run's).", "", markdown_table(header, rows), ""]
 
 
 def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
@@ -383,7 +457,7 @@ def _long_point(r: Run, level: Any, horizon: Any) -> dict[str, Any]:
     long_items = _long(r.metrics)
     return {"run": r.name, "H": horizon, "L": level, "n": len(long_items),
             "SR": wilson_ci95(float(m.success) for m in long_items),
-            "SPL": mean_ci95(m.spl for m in long_items)}
+            "SPL": mean_ci95((m.spl for m in long_items), UNIT_RANGE)}
 
 
 def _curve_points(group: Sequence[Run]) -> list[dict[str, Any]]:
@@ -550,13 +624,16 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
     lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
                                              "episodes", "errors", "commit"), run_rows), ""]
     lines += ["## Table 1: results", "",
-              "Means with 95 % intervals (Wilson score for SR, the normal approximation for "
-              "the others), episodes with metrics only.",
+              "Means with 95 % intervals (Wilson score for SR and the wrong stops, the normal "
+              "approximation clipped to each metric's range for the others), episodes with "
+              "metrics only. Wrong stops: the share of all episodes in which the agent "
+              "called stop and did not succeed.",
               ""]
     lines += _table1(runs, summaries)
     plot_table1(out_dir / "table1.png", runs, summaries)
     lines += ["![SR and SPL per run](table1.png)", ""]
     lines += _paired_section(runs)
+    lines += _breakdown_section(out_dir, runs)
     lines += _table3(runs, reference)
     group = curve_runs(runs)
     points = _curve_points(group) if group else []
@@ -618,6 +695,31 @@ def plot_table1(path: Path, runs: Sequence[Run], summaries: Sequence[dict]) -> N
         ax.set_ylabel(label)
         ax.set_ylim(0, 100 * 1.05 if metric == "SR" else 1.05)
         ax.set_title(label)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+
+
+def plot_breakdown(path: Path, runs: Sequence[Run], cells: Sequence[dict]) -> None:
+    """SR % and SPL against the d0 bin, one line with markers per run (95 % CI bars; the
+    runs side by side within a bin)."""
+    fig = _figure(10.0, 4.0)
+    axes = fig.subplots(1, 2)
+    labels = bd.d0_bin_labels()
+    x = np.arange(len(labels), dtype=float)
+    shift = 0.3 / max(1, len(runs))
+    for ax, (metric, scale, label) in zip(axes, (("SR", 100.0, "SR %"), ("SPL", 1.0, "SPL")),
+                                          strict=True):
+        for k, (r, c) in enumerate(zip(runs, cells, strict=True)):
+            vals = [_bar_value(c["d0_m"][b][metric], scale) for b in labels]
+            ax.errorbar(x + (k - (len(runs) - 1) / 2) * shift, [v[0] for v in vals],
+                        yerr=np.array([[v[1] for v in vals], [v[2] for v in vals]]),
+                        marker="o", capsize=3, label=r.name)
+        ax.set_xticks(x, labels)
+        ax.set_ylim(-0.03 * scale, 1.05 * scale)
+        ax.set_xlabel("d0 m (geodesic start distance)")
+        ax.set_ylabel(label)
+        ax.set_title(f"{label} against d0")
     axes[0].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)

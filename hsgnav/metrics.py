@@ -23,6 +23,9 @@ from hsgnav.contracts.messages import EpisodeMetrics
 SUCCESS_THRESHOLD_M = 0.1
 LONG_EPISODE_D0_M = 10.0
 _Z95 = 1.959963984540054
+UNBOUNDED = (-math.inf, math.inf)
+UNIT_RANGE = (0.0, 1.0)            # SPL, SoftSPL and the shares
+NON_NEGATIVE = (0.0, math.inf)     # distances and counts
 
 
 def success(stop_called: bool, d_final: float, threshold_m: float = SUCCESS_THRESHOLD_M) -> bool:
@@ -75,8 +78,11 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
         stalled_steps=int(stalled_steps), end_reason=end_reason, max_steps=int(max_steps))
 
 
-def mean_ci95(values) -> dict[str, Any]:
-    """Mean and a normal-approximation 95 % interval, mean ± 1.96·s/√n (s with n − 1);
+def mean_ci95(values, bounds: tuple[float, float] = UNBOUNDED) -> dict[str, Any]:
+    """Mean and a normal-approximation 95 % interval, mean ± 1.96·s/√n (s with n − 1),
+    clipped to ``bounds``, the range the values can take (an SPL's [0, 1]): for few
+    values, or a mean near an end of the range, the symmetric interval reaches past it
+    (SPL 0.3 [-0.29, 0.89] from three episodes), where no mean of such values can lie.
     ``ci95`` is None below two values, ``mean`` None for none."""
     x = np.asarray(list(values), dtype=float)
     if x.size == 0:
@@ -85,7 +91,8 @@ def mean_ci95(values) -> dict[str, Any]:
     if x.size < 2 or not np.all(np.isfinite(x)):
         return {"mean": mean, "ci95": None}
     half = _Z95 * float(x.std(ddof=1)) / math.sqrt(x.size)
-    return {"mean": mean, "ci95": [mean - half, mean + half]}
+    lo, hi = bounds
+    return {"mean": mean, "ci95": [max(lo, mean - half), min(hi, mean + half)]}
 
 
 def wilson_ci95(successes) -> dict[str, Any]:
@@ -103,17 +110,22 @@ def wilson_ci95(successes) -> dict[str, Any]:
     return {"mean": p, "ci95": [max(0.0, centre - half), min(1.0, centre + half)]}
 
 
-def _block(items: list[EpisodeMetrics]) -> dict[str, Any]:
+def summary_block(items: list[EpisodeMetrics]) -> dict[str, Any]:
+    """``count`` and ``{"mean", "ci95"}`` of each metric over ``items``: Wilson intervals
+    for the shares (SR, SR_0_2m, wrong_stop: the share of episodes that are wrong stops,
+    :func:`is_wrong_stop`), the normal approximation clipped to each metric's range for
+    the others."""
     return {
         "count": len(items),
         "SR": wilson_ci95(float(m.success) for m in items),
         "SR_0_2m": wilson_ci95(float(m.success_0_2m) for m in items),
-        "SPL": mean_ci95(m.spl for m in items),
-        "SPL_0_2m": mean_ci95(m.spl_0_2m for m in items),
-        "SoftSPL": mean_ci95(m.soft_spl for m in items),
-        "DTG_m": mean_ci95(m.dtg_m for m in items),
-        "steps": mean_ci95(m.steps for m in items),
-        "collisions": mean_ci95(m.collisions for m in items),
+        "SPL": mean_ci95((m.spl for m in items), UNIT_RANGE),
+        "SPL_0_2m": mean_ci95((m.spl_0_2m for m in items), UNIT_RANGE),
+        "SoftSPL": mean_ci95((m.soft_spl for m in items), UNIT_RANGE),
+        "DTG_m": mean_ci95((m.dtg_m for m in items), NON_NEGATIVE),
+        "steps": mean_ci95((m.steps for m in items), NON_NEGATIVE),
+        "collisions": mean_ci95((m.collisions for m in items), NON_NEGATIVE),
+        "wrong_stop": wilson_ci95(float(is_wrong_stop(m)) for m in items),
     }
 
 
@@ -125,17 +137,23 @@ def summarize(metrics: list[EpisodeMetrics]) -> dict[str, Any]:
 
     ``{"count": n, "overall": {...}, "long_d0_gt_10m": {...}}``, each block holding
     ``count`` and ``{"mean", "ci95"}`` for SR, SR_0_2m, SPL, SPL_0_2m, SoftSPL, DTG_m,
-    steps and collisions.
+    steps, collisions and wrong_stop (:func:`summary_block`).
     """
     long_items = [m for m in metrics if m.d0_m > LONG_EPISODE_D0_M]
-    return {"count": len(metrics), "overall": _block(list(metrics)),
-            "long_d0_gt_10m": _block(long_items)}
+    return {"count": len(metrics), "overall": summary_block(list(metrics)),
+            "long_d0_gt_10m": summary_block(long_items)}
 
 
 # --- failure categories ----------------------------------------------------------------
 
 STUCK_STEPS = 100
 CATEGORIES = ("success", "wrong_stop", "stuck", "seen_not_reached", "never_seen", "unknown")
+
+
+def is_wrong_stop(m: EpisodeMetrics) -> bool:
+    """The agent called stop (``stop_called``, or ``end_reason`` "stop") and did not
+    succeed: it took something else for the goal, or stopped short of it."""
+    return not m.success and (bool(m.stop_called) or m.end_reason == "stop")
 
 
 def failure_category(m: EpisodeMetrics) -> str:
@@ -151,7 +169,7 @@ def failure_category(m: EpisodeMetrics) -> str:
     """
     if m.success:
         return "success"
-    if m.stop_called:
+    if is_wrong_stop(m):
         return "wrong_stop"
     if not m.end_reason:
         return "unknown"

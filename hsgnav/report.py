@@ -9,6 +9,7 @@ from typing import Any
 
 import msgspec
 
+from hsgnav.breakdown import breakdown, episode_family
 from hsgnav.episodes.model import Episode
 from hsgnav.metrics import failure_category, summarize
 from hsgnav.runner import EpisodeResult
@@ -64,7 +65,9 @@ def format_stat(stat: dict[str, Any], scale: float = 1.0, digits: int = 3) -> st
     return text
 
 
-SUMMARY_HEADER = ("agent", "subset", "n", "SR %", "SR@0.2m %", "SPL", "SoftSPL", "DTG m")
+WRONG_STOP_COLUMN = "wrong stops % of episodes"   # hsgnav.metrics.is_wrong_stop
+SUMMARY_HEADER = ("agent", "subset", "n", "SR %", "SR@0.2m %", "SPL", "SoftSPL", "DTG m",
+                  WRONG_STOP_COLUMN)
 
 
 def summary_rows(agent: str, summary: dict[str, Any]) -> list[tuple[str, ...]]:
@@ -73,8 +76,34 @@ def summary_rows(agent: str, summary: dict[str, Any]) -> list[tuple[str, ...]]:
         b = summary[key]
         rows.append((agent, subset, str(b["count"]), format_stat(b["SR"], 100, 1),
                      format_stat(b["SR_0_2m"], 100, 1), format_stat(b["SPL"]),
-                     format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2)))
+                     format_stat(b["SoftSPL"]), format_stat(b["DTG_m"], 1, 2),
+                     format_stat(b["wrong_stop"], 100, 1)))
     return rows
+
+
+# one table per grouping of hsgnav.breakdown: its first column's title
+BREAKDOWN_TITLES = {"d0_m": "d0 m", "family": "family"}
+CELL_HEADER = ("n", "SR %", "SPL", "SoftSPL", "DTG m", WRONG_STOP_COLUMN)
+
+
+def breakdown_header(by: str, who: str = "agent") -> tuple[str, ...]:
+    return (BREAKDOWN_TITLES[by], who, *CELL_HEADER)
+
+
+def breakdown_row(label: str, name: str, block: dict[str, Any]) -> tuple[str, ...]:
+    """One cell of a breakdown (a :func:`hsgnav.metrics.summary_block`) as a table row."""
+    return (label, name, str(block["count"]), format_stat(block["SR"], 100, 1),
+            format_stat(block["SPL"]), format_stat(block["SoftSPL"]),
+            format_stat(block["DTG_m"], 1, 2), format_stat(block["wrong_stop"], 100, 1))
+
+
+def breakdown_tables(agent: str, cells: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """One agent's :func:`hsgnav.breakdown.breakdown` as markdown tables, one per grouping."""
+    lines = []
+    for by, groups in cells.items():
+        rows = [breakdown_row(label, agent, block) for label, block in groups.items()]
+        lines += [markdown_table(breakdown_header(by), rows), ""]
+    return lines
 
 
 def write_pictures(out_dir: str | Path, results: Sequence[EpisodeResult],
@@ -157,9 +186,14 @@ def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResu
     with (out / "episodes.jsonl").open("w", encoding="utf-8") as fh:
         for r in results:
             fh.write(result_line(agent, r))
-    summary = summarize([r.metrics for r in results if r.metrics is not None])
-    summary["errors"] = sum(r.metrics is None for r in results)
+    done = [r for r in results if r.metrics is not None]
+    summary = summarize([r.metrics for r in done])
+    summary["errors"] = len(results) - len(done)
+    summary["breakdown"] = breakdown(
+        [r.metrics for r in done],
+        {r.episode.episode_id: episode_family(r.episode.to_dict()) for r in done})
     (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n", encoding="utf-8")
-    (out / "summary.md").write_text(
-        markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)) + "\n", encoding="utf-8")
+    (out / "summary.md").write_text("\n".join([
+        markdown_table(SUMMARY_HEADER, summary_rows(agent, summary)), "",
+        *breakdown_tables(agent, summary["breakdown"])]), encoding="utf-8")
     return summary

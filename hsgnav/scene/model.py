@@ -65,6 +65,9 @@ class SceneObject:
         return (Part("box", (0.0, 0.0, 0.0), self.size, self.color_rgb),)
 
 
+CUSTOM_FAMILY = "custom"   # the family of a scene (and an episode) that names none
+
+
 @dataclass(frozen=True)
 class Scene:
     id: str
@@ -80,7 +83,7 @@ class Scene:
         ``custom`` for a scene that does not say (a user's own file)."""
         meta = self.extra.get("generator")
         family = meta.get("family") if isinstance(meta, dict) else None
-        return family if isinstance(family, str) and family else "custom"
+        return family if isinstance(family, str) and family else CUSTOM_FAMILY
 
     def object_by_id(self, object_id: str) -> SceneObject:
         for obj in self.objects:
