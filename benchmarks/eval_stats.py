@@ -5,6 +5,10 @@
 For each run (``OUT/NAME`` with ``episodes.jsonl``): the median wall time per step and
 that of the episodes that used the whole step budget (min, median, max).
 
+For each run: SR, SPL, SoftSPL, DTG and the share of wrong stops (stop called, not a
+success) over all its episodes, per d0 bin and per house family (``hsgnav.breakdown``, the
+report's rule; :func:`breakdown_lines`).
+
 For each pair of runs, on their common episodes: how many succeed in both, only in the
 first, only in the second; whether every metric but the episode uid is identical (the
 determinism check of two runs of one configuration; the trajectory counts only where both
@@ -156,6 +160,41 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
     return lines
 
 
+def breakdown_lines(runs: dict[str, dict]) -> list[str]:
+    """Each run's figures over all episodes, per d0 bin and per house family, as the
+    report's tables (its intervals); a run whose lines do not hold whole metrics is left
+    out."""
+    import msgspec
+
+    from hsgnav.breakdown import breakdown, episode_family
+    from hsgnav.contracts.messages import EpisodeMetrics
+    from hsgnav.metrics import summary_block
+    from hsgnav.report import breakdown_header, breakdown_row, markdown_table
+
+    cells = {}
+    for name, rows in runs.items():
+        try:
+            metrics = [msgspec.convert(r["metrics"], EpisodeMetrics) for r in rows.values()]
+        except msgspec.ValidationError:
+            continue
+        families = {m.episode_id: episode_family(rows[e]["episode"])
+                    for e, m in zip(rows, metrics, strict=True)}
+        cells[name] = {"all": summary_block(metrics), **breakdown(metrics, families)}
+    if not cells:
+        return []
+    lines = ["By start distance d0 and house family (SR and wrong stops: Wilson 95 % "
+             "intervals, the others the normal approximation clipped to their range; "
+             "wrong stops: share of episodes):", ""]
+    for by in ("d0_m", "family"):
+        labels = list(dict.fromkeys(label for c in cells.values() for label in c[by]))
+        rows = [breakdown_row("all", name, c["all"]) for name, c in cells.items()
+                if by == "d0_m"]
+        rows += [breakdown_row(label, name, c[by][label]) for label in labels
+                 for name, c in cells.items() if label in c[by]]
+        lines += [markdown_table(breakdown_header(by, "run"), rows), ""]
+    return lines[:-1]
+
+
 DECISION_LINE = re.compile(r"episode (\S+?)\.\d+: \d+ steps; decisions (\{.*?\})")
 
 
@@ -238,6 +277,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.within_steps is not None:
         print()
         print("\n".join(within_steps_lines(runs, args.within_steps)))
+    table = breakdown_lines(runs)
+    if table:
+        print()
+        print("\n".join(table))
     reasons = {name: decisions(d, set(runs[name])) for name, d in zip(runs, args.runs,
                                                                       strict=True)}
     if any(reasons.values()):

@@ -107,7 +107,8 @@ def wilson_ci95(successes) -> dict[str, Any]:
     z2 = _Z95 ** 2
     centre = (p + z2 / (2 * n)) / (1 + z2 / n)
     half = _Z95 * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
-    return {"mean": p, "ci95": [max(0.0, centre - half), min(1.0, centre + half)]}
+    # the interval holds p (at p = 0 its lower end is 0 but for rounding: 5.6e-17)
+    return {"mean": p, "ci95": [max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))]}
 
 
 def summary_block(items: list[EpisodeMetrics]) -> dict[str, Any]:

@@ -180,7 +180,9 @@ def line_commit(line: dict, default: str | None) -> str | None:
 
 def write_results(out_dir: str | Path, agent: str, results: Sequence[EpisodeResult]
                   ) -> dict[str, Any]:
-    """``episodes.jsonl`` (one line per episode), ``summary.json`` and ``summary.md``."""
+    """``episodes.jsonl`` (one line per episode), ``summary.json`` and ``summary.md``: the
+    summary (:func:`hsgnav.metrics.summarize`) and its breakdown by d0 bin and house family
+    (:func:`hsgnav.breakdown.breakdown`, ``summary["breakdown"]``)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     with (out / "episodes.jsonl").open("w", encoding="utf-8") as fh:

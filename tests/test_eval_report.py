@@ -34,7 +34,9 @@ def outcome(ep: str, kind: str, path_factor: float = 1.0) -> dict:
 def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, str],
               errors: tuple[str, ...] = (), old: tuple[str, ...] = (),
               counters: dict | None = None, commit: str | None = None,
-              environment: dict | None = None) -> None:
+              environment: dict | None = None, families: dict[str, str] | None = None) -> None:
+    """A run directory; ``families``: episode id -> the family its line records in
+    ``info`` (an episode it lacks records none, as lines did before)."""
     d = root / name
     d.mkdir()
     meta = {"name": name, "agent": agent, "detector": "noisy", "settings": settings}
@@ -53,9 +55,11 @@ def write_run(root, name: str, agent: str, settings: dict, episodes: dict[str, s
             for key in ("target_seen_step", "min_dtg_m", "stalled_steps", "end_reason",
                         "max_steps"):
                 del metrics[key]
-        lines.append({"agent": agent, "episode": {"episode_id": ep, "scene_id": "two_rooms",
-                                                  "object_category": "bed"},
-                      "wall_s": 1.0, "error": None, "metrics": metrics})
+        episode = {"episode_id": ep, "scene_id": "two_rooms", "object_category": "bed"}
+        if families and ep in families:
+            episode["info"] = {"geodesic_distance_m": D0[ep], "family": families[ep]}
+        lines.append({"agent": agent, "episode": episode, "wall_s": 1.0, "error": None,
+                      "metrics": metrics})
     for ep in errors:
         lines.append({"agent": agent, "episode": {"episode_id": ep, "scene_id": "two_rooms",
                                                   "object_category": "bed"},
@@ -166,7 +170,7 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     assert rows["e5"]["fbe"] == "error" and rows["e5"]["hsg_a"] == ""
     assert rows["e4"]["hsg_a"] == "" and rows["e2"]["fbe"] == "stuck"
 
-    for png in ("table1.png", "failures.png", "curve.png"):
+    for png in ("table1.png", "breakdown.png", "failures.png", "curve.png"):
         image = cv2.imread(str(four_runs / png))
         assert image is not None and image.shape[0] > 100, png
 
@@ -302,3 +306,80 @@ def test_irregular_service_events_are_listed_per_run_and_normal_traffic_is_not(t
         ["hsg: hsg.descriptions_late", "1"], ["hsg: mapper.update.queue_overflow", "3"],
         ["planner: planner.graph_late", "2"]]
     assert table_rows(text, "old") == [["old", "not recorded", ""]]
+
+
+# e2 in [0, 5); e3, e4 (on the edge) and e5 in [5, 10); e0 in [10, 15); e1 (on the edge) in
+# [15, ∞). e5's line records no family (an older line): custom.
+FAMILIES = {"e0": "apartment", "e1": "apartment", "e2": "villa", "e3": "villa", "e4": "villa"}
+
+
+@pytest.fixture
+def family_runs(tmp_path):
+    # fbe walks twice the shortest path on e0 (SPL 0.5)
+    write_run(tmp_path, "fbe", "fbe", {},
+              {"e0": "success", "e1": "wrong_stop", "e2": "stuck", "e3": "never",
+               "e4": "success", "e5": "wrong_stop"}, families=FAMILIES)
+    write_run(tmp_path, "hsg", "hsg", {},
+              {"e0": "success", "e1": "success", "e2": "success", "e3": "seen",
+               "e4": "success", "e5": "never"}, families=FAMILIES)
+    return tmp_path
+
+
+def test_the_report_breaks_the_results_down_by_d0_bin_and_house_family(family_runs):
+    report = write_eval_report(family_runs).read_text()
+    text = section(report, "By start distance and house family")
+    by_d0 = text.split("### By d0")[1].split("###")[0]
+    cells = {(r[0], r[1]): r for r in table_rows(by_d0, "[0, 5)") + table_rows(by_d0, "[5, 10)")
+             + table_rows(by_d0, "[10, 15)") + table_rows(by_d0, "[15, ∞)")}
+    # n, SR %, SPL, wrong stops % per cell
+    assert cells[("[0, 5)", "fbe")][2:4] == ["1", "0.0 [0.0, 79.3]"]        # e2: stuck
+    assert cells[("[0, 5)", "hsg")][4] == "1.000"                           # no interval at n 1
+    fbe_mid = cells[("[5, 10)", "fbe")]                                     # e3, e4, e5
+    assert fbe_mid[2] == "3" and fbe_mid[3].startswith("33.3 [")
+    # SPL (0 + 1 + 0) / 3; its normal interval, 0.333 ± 0.653, clipped at 0
+    assert fbe_mid[4].startswith("0.333 [0.000, 0.98")
+    assert fbe_mid[7].startswith("33.3 [")                                  # e5 of 3
+    assert cells[("[5, 10)", "hsg")][7].startswith("0.0 [")
+    assert cells[("[10, 15)", "fbe")][3:5] == ["100.0 [20.7, 100.0]", "0.500"]
+    assert cells[("[15, ∞)", "fbe")][7] == "100.0 [20.7, 100.0]"            # e1: wrong stop
+    assert cells[("[15, ∞)", "hsg")][3] == "100.0 [20.7, 100.0]"
+    assert "![SR and SPL against d0 per run](breakdown.png)" in text
+    image = cv2.imread(str(family_runs / "breakdown.png"))
+    assert image is not None and image.shape[0] > 100 and image.std() > 0
+
+    by_family = text.split("### By house family")[1].split("###")[0]
+    fam = {(r[0], r[1]): r for name in ("apartment", "villa", "custom")
+           for r in table_rows(by_family, name)}
+    assert [fam[(f, "fbe")][2] for f in ("apartment", "villa", "custom")] == ["2", "3", "1"]
+    assert fam[("apartment", "fbe")][3].startswith("50.0 [")
+    assert fam[("apartment", "fbe")][4].startswith("0.250 [0.000, ")       # (0.5 + 0) / 2
+    assert fam[("villa", "hsg")][3].startswith("66.7 [")
+    assert fam[("custom", "fbe")][7] == "100.0 [20.7, 100.0]"               # e5, old line
+
+    # paired hsg − fbe per group: on e2 +100 pp / +1; apartment (e0, e1) +50 pp / +0.75
+    paired = text.split("### Paired differences by d0 and family")[1]
+    rows = {r[2]: r for r in table_rows(paired, "hsg")}
+    assert rows["d0 [0, 5)"][3:6] == ["1", "100.0", "1.000"]
+    assert rows["d0 [5, 10)"][3:6] == ["3", "0.0 [0.0, 0.0]", "0.000 [0.000, 0.000]"]
+    assert rows["family apartment"][3] == "2"
+    assert rows["family apartment"][4].startswith("50.0 [")
+    assert rows["family apartment"][5].startswith("0.750 [")
+    assert rows["family custom"][3:5] == ["1", "0.0"]
+
+
+def test_table1_reports_the_share_of_wrong_stops(family_runs):
+    report = write_eval_report(family_runs).read_text()
+    text = section(report, "Table 1")
+    assert "wrong stops % of episodes" in text
+    assert table_rows(text, "fbe")[0][9].startswith("33.3 [")     # e1, e5 of 6
+    assert table_rows(text, "hsg")[0][9].startswith("0.0 [0.0, ")
+    assert table_rows(text, "fbe")[1][9] == "50.0 [9.5, 90.5]"    # d0 > 10 m: e0, e1
+
+
+def test_paired_intervals_stay_within_the_range_of_a_difference():
+    """A mean of per-episode differences of shares lies in [-1, 1] (SR in [-100, 100] pp)
+    and so does each bootstrap mean: the percentile interval needs no clipping."""
+    for diffs in ([1.0] * 6, [-1.0] * 5 + [1.0], [1.0, 1.0, 0.0]):
+        lo, hi = paired_bootstrap(diffs)["ci95"]
+        assert -1.0 <= lo <= hi <= 1.0
+    assert paired_bootstrap([100.0] * 4)["ci95"] == [100.0, 100.0]

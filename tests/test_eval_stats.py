@@ -164,3 +164,20 @@ def test_the_report_and_the_stats_give_one_interval_for_one_pair(tmp_path, capsy
                if line.startswith("| a | b | 40 |") and "[" in line)   # the paired row
     lo, hi = spl["ci95"]
     assert f"| {spl['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}] |" in row
+
+
+def test_each_run_is_broken_down_by_d0_bin_and_family(tmp_path, capsys):
+    from tests.test_eval_report import FAMILIES, table_rows
+
+    write_run(tmp_path, "a", "hsg", {}, {"e0": "success", "e1": "wrong_stop", "e2": "success",
+                                         "e3": "never", "e5": "wrong_stop"}, families=FAMILIES)
+    load_script().main([str(tmp_path / "a")])
+    out = capsys.readouterr().out
+    assert out.splitlines()[2].startswith("| a | 5 |")         # the wall-time table first
+    assert table_rows(out, "all")[0][1:4] == ["a", "5", "40.0 [11.8, 76.9]"]
+    assert table_rows(out, "all")[0][7] == "40.0 [11.8, 76.9]"        # e1, e5 stopped wrong
+    assert table_rows(out, "[5, 10)")[0][2:4] == ["2", "0.0 [0.0, 65.8]"]    # e3, e5
+    assert table_rows(out, "[10, 15)")[0][4] == "1.000"                       # e0
+    assert table_rows(out, "[15, ∞)")[0][7] == "100.0 [20.7, 100.0]"         # e1
+    assert table_rows(out, "apartment")[0][2:4] == ["2", "50.0 [9.5, 90.5]"]  # e0, e1
+    assert table_rows(out, "custom")[0][2] == "1"                             # e5: old line

@@ -156,3 +156,39 @@ def test_success_rates_get_wilson_intervals_inside_0_1():
     assert wilson_ci95([1.0] * 5)["ci95"][1] == 1.0    # never above 1
     assert wilson_ci95([0.0] * 5)["ci95"][0] == 0.0
     assert wilson_ci95([]) == {"mean": None, "ci95": None}
+
+
+def test_summary_intervals_stay_within_each_metrics_range():
+    """Three episodes, one a success on the shortest path: SPL 1/3 ± 0.65 by the normal
+    approximation, [-0.32, 0.99], where no mean SPL can lie below 0 (this gave SPL
+    intervals below 0 in the reports); the interval is clipped to [0, 1], DTG's to >= 0."""
+    from hsgnav.metrics import UNIT_RANGE
+
+    items = [_episode(1, 5.0, 0.05, True, 5.0), _episode(2, 5.0, 3.0, False, 9.0),
+             _episode(3, 5.0, 0.1, False, 9.0)]
+    s = summarize(items)["overall"]
+    half = 1.959963984540054 * (1 / 3) ** 0.5 / 3 ** 0.5
+    assert s["SPL"]["mean"] == pytest.approx(1 / 3)
+    assert s["SPL"]["ci95"] == pytest.approx([0.0, 1 / 3 + half])
+    assert s["DTG_m"]["ci95"][0] == 0.0
+    for key in ("SR", "SPL", "SPL_0_2m", "SoftSPL", "wrong_stop"):
+        lo, hi = s[key]["ci95"]
+        assert 0.0 <= lo <= s[key]["mean"] <= hi <= 1.0, key
+    high = mean_ci95([1.0, 1.0, 0.1], UNIT_RANGE)["ci95"]
+    assert high[1] == 1.0 and high[0] < 0.7
+    assert mean_ci95([1.0, 1.0, 0.1])["ci95"][1] > 1.0      # unbounded unless told
+
+
+def test_a_wrong_stop_is_a_stop_that_is_not_a_success():
+    from hsgnav.metrics import is_wrong_stop
+
+    stopped_short = _episode(1, 5.0, 3.0, True, 2.0)
+    reached = _episode(2, 5.0, 0.05, True, 5.0)
+    out_of_steps = msgspec.structs.replace(_episode(3, 5.0, 3.0, False, 9.0),
+                                           end_reason="max_steps")
+    stop_by_reason = msgspec.structs.replace(out_of_steps, end_reason="stop")
+    assert is_wrong_stop(stopped_short) and failure_category(stopped_short) == "wrong_stop"
+    assert not is_wrong_stop(reached) and not is_wrong_stop(out_of_steps)
+    assert is_wrong_stop(stop_by_reason)        # end_reason "stop" without stop_called
+    share = summarize([stopped_short, reached, out_of_steps, stop_by_reason])["overall"]
+    assert share["wrong_stop"]["mean"] == 0.5
