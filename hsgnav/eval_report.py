@@ -386,21 +386,24 @@ def _breakdown_section(out_dir: Path, runs: Sequence[Run]) -> list[str]:
     and SPL against d0 (``breakdown.png``), and the paired differences per bin and
     family."""
     cells = [bd.breakdown(r.metrics, r.families()) for r in runs]
-    edges = ", ".join(f"{e:g}" for e in bd.D0_BIN_EDGES_M)
-    lines = ["## By start distance and house family", "",
-             f"d0: the geodesic start distance (`metrics.d0_m`), in the bins "
-             f"{', '.join(bd.d0_bin_labels())} m (lower edges {edges}); family: the house "
-             f"family the episode records (`custom` for a line from before episodes "
-             f"recorded it). Intervals and wrong stops as in Table 1.", ""]
-    for by, title in (("d0_m", "d0"), ("family", "house family")):
-        labels = list(dict.fromkeys(label for c in cells for label in c[by]))
-        rows = [breakdown_row(label, r.name, c[by][label]) for label in labels
-                for r, c in zip(runs, cells, strict=True) if label in c[by]]
-        lines += [f"### By {title}", "", markdown_table(breakdown_header(by, "run"), rows), ""]
-        if by == "d0_m":
-            plot_breakdown(out_dir / "breakdown.png", runs, cells)
-            lines += ["![SR and SPL against d0 per run](breakdown.png)", ""]
-    return lines + _paired_by_group_table(runs)
+    plot_breakdown(out_dir / "breakdown.png", runs, cells)
+    return ["## By start distance and house family", "",
+            f"d0: the geodesic start distance (`metrics.d0_m`), in the bins "
+            f"{', '.join(bd.d0_bin_labels())} m; family: the house family the episode "
+            f"records (`custom` for a line from before episodes recorded it). Intervals "
+            f"and wrong stops as in Table 1.", "",
+            "### By d0", "", _breakdown_table(runs, cells, "d0_m"), "",
+            "![SR and SPL against d0 per run](breakdown.png)", "",
+            "### By house family", "", _breakdown_table(runs, cells, "family"), "",
+            *_paired_by_group_table(runs)]
+
+
+def _breakdown_table(runs: Sequence[Run], cells: Sequence[dict], by: str) -> str:
+    """One row per group and run, the runs of a group together."""
+    labels = list(dict.fromkeys(label for c in cells for label in c[by]))
+    rows = [breakdown_row(label, r.name, c[by][label]) for label in labels
+            for r, c in zip(runs, cells, strict=True) if label in c[by]]
+    return markdown_table(breakdown_header(by, "run"), rows)
 
 
 def _paired_by_group_table(runs: Sequence[Run]) -> list[str]:

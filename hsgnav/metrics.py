@@ -161,7 +161,7 @@ def failure_category(m: EpisodeMetrics) -> str:
     """One exclusive category per episode, the first that holds of:
 
     * ``success``;
-    * ``wrong_stop``: stop called, not a success;
+    * ``wrong_stop``: stop called, not a success (:func:`is_wrong_stop`);
     * ``unknown``: a message from before the failure fields (``end_reason`` "");
     * ``stuck``: not stopped, and the last ``STUCK_STEPS`` steps or more stayed within the
       sim's progress radius (1 m) of one point;
