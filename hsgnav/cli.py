@@ -25,6 +25,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from hsgnav.evaluation import AGENT_SERVICES  # which services each agent needs
+from hsgnav.scene import styles
 
 log = logging.getLogger("hsgnav")
 
@@ -59,10 +60,32 @@ def cmd_scenes_generate(args: argparse.Namespace) -> int:
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for scene in generate_houses(args.count, args.seed, prefix=args.prefix, size=size):
+    try:
+        scenes = generate_houses(args.count, args.seed, prefix=args.prefix, size=size,
+                                 style=args.style, surprise=args.surprise)
+    except ValueError as exc:
+        print(f"hsgnav scenes generate: {exc}", file=sys.stderr)
+        return 2
+    for scene in scenes:
         save_scene(scene, out / f"{scene.id}.scene.json")
         print(f"wrote {out / f'{scene.id}.scene.json'} ({len(scene.rooms)} rooms, "
               f"{len(scene.objects)} objects)")
+    return 0
+
+
+def cmd_scenes_stats(args: argparse.Namespace) -> int:
+    from hsgnav.episodes.generate import DEFAULT_CATEGORIES
+    from hsgnav.errors import FormatError
+    from hsgnav.scene.model import load_scene
+    from hsgnav.scene.stats import format_stats, set_stats
+    from services.vlm_gateway.knowledge import Knowledge
+
+    try:
+        scenes = [load_scene(p) for p in scene_files(Path(args.dir))]
+    except FormatError as exc:
+        print(f"hsgnav scenes stats: {exc}", file=sys.stderr)
+        return 2
+    print(format_stats(set_stats(scenes, Knowledge.load(), DEFAULT_CATEGORIES)))
     return 0
 
 
@@ -423,7 +446,16 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--area-m2", type=_span(float), metavar="MIN-MAX",
                      help="floor area the house is clipped to (default 55-240; each room "
                      "draws 10-18 m2 before the clip)")
+    gen.add_argument("--style", default=styles.MIXED, choices=[styles.MIXED, *styles.STYLES],
+                     help="household style of the contents (default mixed: drawn per house; "
+                     "classic: the houses of every benchmark before issue 21)")
+    gen.add_argument("--surprise", type=float, default=styles.SURPRISE_DEFAULT, metavar="P",
+                     help="share of movable objects placed where the style does not expect "
+                     f"them (default {styles.SURPRISE_DEFAULT})")
     gen.set_defaults(func=cmd_scenes_generate)
+    stats = scenes.add_parser("stats", help="how far a folder of houses is from the prior")
+    stats.add_argument("dir")
+    stats.set_defaults(func=cmd_scenes_stats)
     show = scenes.add_parser("show", help="top-down PNG of a scene file")
     show.add_argument("scene")
     show.add_argument("--out")

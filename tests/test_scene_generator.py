@@ -17,6 +17,7 @@ from scipy import ndimage
 from hsgnav.scene.catalogue import CATEGORIES, expected_categories
 from hsgnav.scene.generator import HouseSize, generate_house, generate_houses
 from hsgnav.scene.model import Scene, SceneObject, Wall, parse_scene, scene_to_dict
+from hsgnav.scene.styles import SURPRISE_DEFAULT
 from hsgnav.scene.topdown import TopDownCanvas, render_scene_topdown, save_scene_topdown
 
 DEFAULT_TARGETS = ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa")
@@ -29,8 +30,16 @@ BIG = HouseSize(rooms=(14, 20), area_m2=(200.0, 400.0))
 
 
 @pytest.fixture(scope="module")
-def houses() -> list[Scene]:
+def classic_houses() -> list[Scene]:
     return generate_houses(N_HOUSES, seed=2024)
+
+
+@pytest.fixture(scope="module", params=["classic", "mixed"])
+def houses(request, classic_houses) -> list[Scene]:
+    """Every promise holds for today's houses and for the benchmark's styled ones."""
+    if request.param == "classic":
+        return classic_houses
+    return generate_houses(N_HOUSES, seed=2024, style="mixed", surprise=SURPRISE_DEFAULT)
 
 
 @pytest.fixture(scope="module")
@@ -140,10 +149,17 @@ def test_ids_room_counts_and_floor_area(houses):
 
 
 def test_room_types_make_a_home(houses):
+    """A bathroom and a place to sleep: a bedroom, or for a styled house a bed somewhere
+    (a studio's bed stands in the living room), except on an office floor."""
     for scene in houses:
         types = Counter(r.type for r in scene.rooms)
-        assert types["living_room"] + types["kitchen"] >= 1, scene.id
-        assert types["bathroom"] >= 1 and types["bedroom"] >= 1, scene.id
+        assert types["living_room"] + types["kitchen"] + types["office"] >= 1, scene.id
+        assert types["bathroom"] >= 1, scene.id
+        style = scene.extra.get("generator", {}).get("style", "classic")
+        if style == "classic":
+            assert types["bedroom"] >= 1, scene.id
+        elif style != "office_like":
+            assert any(o.category == "bed" for o in scene.objects), (scene.id, style)
 
 
 def test_doorways_are_door_wide(houses):
@@ -242,9 +258,9 @@ def test_default_targets_are_built_to_look_like_themselves(houses):
     assert screen.size[1] <= 0.06 < screen.size[0]  # a thin screen
 
 
-def test_a_few_objects_stand_in_unexpected_rooms(houses):
-    rooms = {(s.id, r.id): r.type for s in houses for r in s.rooms}
-    objs = [(s.id, o) for s in houses for o in s.objects]
+def test_a_few_objects_stand_in_unexpected_rooms(classic_houses):
+    rooms = {(s.id, r.id): r.type for s in classic_houses for r in s.rooms}
+    objs = [(s.id, o) for s in classic_houses for o in s.objects]
     odd = [o for sid, o in objs if o.category not in expected_categories(rooms[(sid, o.room)])]
     assert 0.02 <= len(odd) / len(objs) <= 0.12, len(odd) / len(objs)
 

@@ -17,14 +17,15 @@ object can be seen from somewhere a robot can stand.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterator
-from dataclasses import dataclass
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
 from scipy import ndimage
 
 from hsgnav.scene import catalogue as cat
+from hsgnav.scene import styles
 from hsgnav.scene.model import Room, Scene, SceneObject, Vec2, Vec3, Wall
 
 GRID_M = 0.05  # every wall and room corner lies on this grid
@@ -48,6 +49,7 @@ MAX_FILL = 0.4  # share of a room's floor that furniture may cover
 MAX_FILL_HALLWAY = 0.15
 MIN_FREE_SHARE = 0.25  # share of a room's floor that must stay navigable
 EXTRA_DOOR_P = 0.25
+_STYLE_STREAM = 21  # the style's own random stream: seed [house seed, this]
 
 _SIDE_YAW_RAD = {"N": 0.0, "W": math.pi / 2, "S": math.pi, "E": -math.pi / 2}
 
@@ -686,29 +688,37 @@ class _RoomFurnisher:
                 break
         return False
 
-    def furnish(self) -> None:
-        for rule in cat.ROOM_RULES.get(self.room_type, ()):
-            if self.rng.random() >= rule.probability:
-                continue
-            anchors = [it for it in self.items if it.category == rule.anchor]
-            if rule.anchor is not None and not anchors:
-                continue
-            n = int(self.rng.integers(rule.count[0], rule.count[1] + 1))
-            look = None
-            if rule.same_look:
-                look = cat.sample_object(rule.category, self.rng, rule.mode == "on")
-            for _ in range(n):
-                self.place(rule.category, rule.mode, anchors, look, rule.required)
-        self._add_unexpected()
+    def furnish(self, rules: tuple[cat.Rule, ...]) -> list[cat.Rule]:
+        """Apply the rules in order; returns the rules drawn whose object did not fit."""
+        return [rule for rule in rules if not self.apply(rule)]
 
-    def _add_unexpected(self) -> None:
-        """Now and then something that does not belong: a plant in a bathroom."""
-        expected = cat.expected_categories(self.room_type)
-        pool = [c for c in cat.UNEXPECTED if c not in expected]
-        n_extra = int(self.rng.binomial(max(len(self.items), 1), cat.UNEXPECTED_RATE))
+    def apply(self, rule: cat.Rule) -> bool:
+        """Draw the rule (probability, count, one look if shared) and place its objects;
+        False when it was drawn but not one object fitted."""
+        if self.rng.random() >= rule.probability:
+            return True
+        anchors = [it for it in self.items if it.category == rule.anchor]
+        if rule.anchor is not None and not anchors:
+            return True
+        n = int(self.rng.integers(rule.count[0], rule.count[1] + 1))
+        look = None
+        if rule.same_look:
+            look = cat.sample_object(rule.category, self.rng, rule.mode == "on")
+        placed = 0
+        for _ in range(n):
+            placed += self.place(rule.category, rule.mode, anchors, look, rule.required)
+        return placed > 0 or n == 0
+
+    def add_unexpected(self, expected: frozenset[str], modes: Mapping[str, str],
+                       rate: float) -> None:
+        """Now and then something that does not belong (a plant in a bathroom): about
+        ``rate`` per object placed, a category of ``modes`` outside ``expected`` (the room's
+        own rules), standing as ``modes`` says."""
+        pool = [c for c in modes if c not in expected]
+        n_extra = int(self.rng.binomial(max(len(self.items), 1), rate))
         for _ in range(n_extra):
             category = pool[int(self.rng.integers(len(pool)))]
-            mode = cat.UNEXPECTED[category]
+            mode = modes[category]
             supports = [it for it in self.items if it.category in cat.SUPPORTS]
             if mode == "on" and not supports:
                 continue
@@ -751,19 +761,64 @@ def _rooms_doorways(layout: Layout, index: int) -> list[Doorway]:
 
 # --- public ----------------------------------------------------------------------------
 
-def generate_house(seed: int, house_id: str, size: HouseSize = HouseSize()) -> Scene:
-    """A furnished house, the same for the same seed and size on every machine."""
+def _furnish_house(layout: Layout, types: tuple[str, ...], rules: list[tuple[cat.Rule, ...]],
+                   kept: list[tuple[cat.Rule, ...]], moved: list[list[tuple[int, cat.Rule]]],
+                   style: styles.HouseStyle, rng: np.random.Generator
+                   ) -> tuple[SceneObject, ...]:
+    """Every room's objects. Without surprises, room by room in rule order, clutter after
+    each room (the order of the classic houses). With them: first what each room needs (a
+    bedroom's bed), then the objects sent elsewhere, then the rest at home (with what did not
+    fit where it was sent), then the clutter, so a surprise never costs a room its bed."""
+    furnishers = [_RoomFurnisher(rect, room_type, _rooms_doorways(layout, i), rng)
+                  for i, (rect, room_type) in enumerate(zip(layout.rects, types, strict=True))]
+    objects: list[SceneObject] = []
+
+    def clutter_and_collect(i: int) -> None:
+        furnishers[i].add_unexpected(frozenset(r.category for r in rules[i]), *style.clutter())
+        for item in furnishers[i].items:
+            objects.append(_to_object(item, f"o{len(objects)}", f"r{i}", rng))
+
+    if not any(moved):
+        for i, furnisher in enumerate(furnishers):
+            furnisher.furnish(kept[i])
+            clutter_and_collect(i)
+        return tuple(objects)
+    for i, furnisher in enumerate(furnishers):
+        furnisher.furnish(tuple(r for r in kept[i] if r.required))
+    homeless: list[list[cat.Rule]] = [[] for _ in furnishers]
+    for i, furnisher in enumerate(furnishers):
+        failed = furnisher.furnish(tuple(rule for _, rule in moved[i]))
+        for home, rule in moved[i]:
+            if rule in failed:  # it did not fit where it was sent: it stays home
+                homeless[home].append(replace(rule, probability=1.0))
+    for i, furnisher in enumerate(furnishers):
+        furnisher.furnish(tuple(homeless[i]) + tuple(r for r in kept[i] if not r.required))
+    for i in range(len(furnishers)):
+        clutter_and_collect(i)
+    return tuple(objects)
+
+
+def generate_house(seed: int, house_id: str, size: HouseSize = HouseSize(),
+                   style: str = styles.CLASSIC, surprise: float = 0.0) -> Scene:
+    """A furnished house, the same for the same seed, size, style and surprise on every
+    machine. ``style``: a :data:`styles.STYLES` name or ``mixed`` (drawn per house);
+    ``surprise``: the share of movable objects put where the style does not expect them.
+    The style's draws come from their own stream, so ``classic`` with no surprise is the
+    house every benchmark before issue 21 used."""
     rng = np.random.default_rng(seed)
     layout = plan_layout(rng, size)
+    srng = np.random.default_rng([seed, _STYLE_STREAM])
+    house_style = styles.pick_style(style, srng)
+    types = styles.reuse_rooms(house_style, layout.types, srng)
+    rules = styles.house_rules(house_style, types, srng)
+    kept, moved = styles.plan_surprises(house_style, types, rules, surprise, srng)
     rooms = tuple(Room(f"r{i}", t, r.polygon())
-                  for i, (r, t) in enumerate(zip(layout.rects, layout.types, strict=True)))
-    objects: list[SceneObject] = []
-    for i, (rect, room_type) in enumerate(zip(layout.rects, layout.types, strict=True)):
-        furnisher = _RoomFurnisher(rect, room_type, _rooms_doorways(layout, i), rng)
-        furnisher.furnish()
-        for item in furnisher.items:
-            objects.append(_to_object(item, f"o{len(objects)}", f"r{i}", rng))
-    return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), tuple(objects))
+                  for i, (r, t) in enumerate(zip(layout.rects, types, strict=True)))
+    objects = _furnish_house(layout, types, rules, kept, moved, house_style, rng)
+    meta = {"style": house_style.name, "surprise": surprise}
+    return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), objects,
+                 extra={"generator": meta} if (style, surprise) != (styles.CLASSIC, 0.0)
+                 else {})
 
 
 def house_seeds(count: int, seed: int) -> list[int]:
@@ -773,7 +828,8 @@ def house_seeds(count: int, seed: int) -> list[int]:
 
 
 def generate_houses(count: int, seed: int, prefix: str = "house",
-                    size: HouseSize = HouseSize()) -> list[Scene]:
+                    size: HouseSize = HouseSize(), style: str = styles.CLASSIC,
+                    surprise: float = 0.0) -> list[Scene]:
     """``count`` houses with ids ``{prefix}_0000``, ``{prefix}_0001``, ..."""
-    return [generate_house(s, f"{prefix}_{i:04d}", size)
+    return [generate_house(s, f"{prefix}_{i:04d}", size, style, surprise)
             for i, s in enumerate(house_seeds(count, seed))]

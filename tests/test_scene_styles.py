@@ -1,0 +1,178 @@
+"""House styles, surprise and the set statistics (issue 21, point 1).
+
+The styled houses keep every promise of tests/test_scene_generator.py (its ``houses``
+fixture runs them too); here: the classic houses stay what every earlier benchmark ran,
+styles and surprise do what they say, and ``scenes stats`` measures what it says.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from hsgnav import cli
+from hsgnav.scene import styles
+from hsgnav.scene.generator import generate_houses
+from hsgnav.scene.model import Room, Scene, SceneObject, scene_to_dict
+from hsgnav.scene.stats import prior_hit_rates, set_stats, typicality_correlation
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# sha256 of generate_houses(6, seed=200) as sorted JSON, computed before styles existed
+# (session 15): seed 200 is Table 1's set, and its houses must not move.
+CLASSIC_SEED_200_SHA256 = "64647e12f0a66eb44672c6d7594370c8090785c36a4b4f300c7b22f09d0d4570"
+
+
+def _digest(scenes: list[Scene]) -> str:
+    h = hashlib.sha256()
+    for scene in scenes:
+        d = scene_to_dict(scene)
+        d.pop("generator", None)  # the record of how it was made is not the house
+        h.update(json.dumps(d, sort_keys=True).encode())
+    return h.hexdigest()
+
+
+def test_classic_houses_without_surprise_are_the_earlier_benchmarks_houses():
+    assert _digest(generate_houses(6, seed=200)) == CLASSIC_SEED_200_SHA256
+    assert _digest(generate_houses(6, seed=200, style="classic", surprise=0.0)) == \
+        CLASSIC_SEED_200_SHA256
+
+
+def test_mixed_draws_several_styles_and_each_house_records_its_own():
+    scenes = generate_houses(12, seed=7, style="mixed", surprise=0.2)
+    drawn = Counter(s.extra["generator"]["style"] for s in scenes)
+    assert set(drawn) <= set(styles.BENCHMARK_STYLES) and len(drawn) >= 4, drawn
+    assert all(s.extra["generator"]["surprise"] == 0.2 for s in scenes)
+    again = generate_houses(12, seed=7, style="mixed", surprise=0.2)
+    assert [scene_to_dict(s) for s in scenes] == [scene_to_dict(s) for s in again]
+
+
+def test_a_studio_keeps_its_bed_in_the_living_room_and_an_office_floor_has_none():
+    studios = generate_houses(6, seed=3, style="studio_loft", surprise=0.0)
+    assert all(any(o.category == "bed" and rooms(s)[o.room] == "living_room"
+                   for o in s.objects) for s in studios)
+    offices = generate_houses(6, seed=3, style="office_like", surprise=0.0)
+    assert not any(o.category == "bed" for s in offices for o in s.objects)
+    assert not any(r.type == "bedroom" for s in offices for r in s.rooms)
+
+
+def rooms(scene: Scene) -> dict[str, str]:
+    return {r.id: r.type for r in scene.rooms}
+
+
+def _atypical_share(scenes: list[Scene], category: str) -> float:
+    """Share of ``category``'s instances in rooms whose style gives it < ATYPICAL_P."""
+    n = odd = 0
+    for scene in scenes:
+        style = styles.STYLES[scene.extra["generator"]["style"]]
+        for obj in scene.objects:
+            if obj.category == category:
+                n += 1
+                odd += style.presence(rooms(scene)[obj.room], category) < styles.ATYPICAL_P
+    return odd / n
+
+
+def test_surprise_sends_targets_to_rooms_where_they_are_atypical():
+    plain = generate_houses(10, seed=11, style="family_house", surprise=0.0)
+    surprised = generate_houses(10, seed=11, style="family_house", surprise=0.5)
+    shares = []
+    for category in ("bed", "toilet", "sofa"):  # never left about as clutter
+        assert _atypical_share(plain, category) == 0.0, category
+        shares.append(_atypical_share(surprised, category))
+        assert shares[-1] >= 0.1, (category, shares)
+    assert sum(shares) / len(shares) >= 0.25, shares  # half are sent, some do not fit there
+    total = sum(1 for s in surprised for o in s.objects if o.category in ("bed", "toilet"))
+    assert total >= sum(1 for s in plain for o in s.objects if o.category in ("bed", "toilet")) - 2
+
+
+@pytest.mark.parametrize("style, surprise, says", [
+    ("nordic", 0.2, "unknown house style 'nordic'"),
+    ("mixed", 1.5, "surprise must be in [0, 1]"),
+])
+def test_a_bad_style_or_surprise_is_refused_by_name(tmp_path, capsys, style, surprise, says):
+    code = cli.main(["scenes", "generate", "--count", "1", "--seed", "1", "--out",
+                     str(tmp_path), "--style", style, "--surprise", str(surprise)]) \
+        if style in styles.STYLES or style == "mixed" else None
+    if code is None:  # argparse refuses a style outside its choices before we see it
+        with pytest.raises(SystemExit):
+            cli.main(["scenes", "generate", "--count", "1", "--seed", "1", "--out",
+                      str(tmp_path), "--style", style])
+        assert "nordic" in capsys.readouterr().err
+        with pytest.raises(ValueError, match=says):
+            styles.pick_style(style, None)
+        return
+    assert code == 2
+    assert says in capsys.readouterr().err
+    assert not list(tmp_path.glob("*.scene.json"))
+
+
+# --- the statistics ----------------------------------------------------------------------
+
+class _Knowledge:
+    """A two-room, three-object stand-in for the gateway's Knowledge."""
+
+    rooms = ("bedroom", "kitchen")
+    objects = ("bed", "oven", "plant")
+    table = {("bed", "bedroom"): 0.9, ("oven", "kitchen"): 0.9, ("plant", "kitchen"): 0.4,
+             ("plant", "bedroom"): 0.3}
+
+    def typicality(self, obj: str, room: str) -> float:
+        return self.table.get((obj, room), 0.05)
+
+
+def _house(name: str, contents: dict[str, list[str]]) -> Scene:
+    square = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
+    room_list = tuple(Room(f"r{i}", t, square) for i, t in enumerate(contents))
+    objects = tuple(SceneObject(f"o{i}{j}", c, f"r{i}", (0.5, 0.5, 0.5), 0.0, (0.2,) * 3,
+                                (0.5,) * 3)
+                    for i, t in enumerate(contents) for j, c in enumerate(contents[t]))
+    return Scene(name, 2.5, room_list, (), objects)
+
+
+def test_stats_count_instances_and_houses_in_the_priors_first_room():
+    a = _house("a", {"bedroom": ["bed", "plant"], "kitchen": ["oven", "plant", "plant"]})
+    b = _house("b", {"bedroom": ["plant"], "kitchen": ["bed", "oven"]})
+    stats = set_stats([a, b], _Knowledge(), ("bed", "plant"))
+    assert stats.first_room == {"bed": "bedroom", "plant": "kitchen"}
+    # bed: 1 of 2 instances in a bedroom, 1 of 2 houses; plant: 2 of 4, 1 of 2 houses
+    assert stats.hit_rate == {"bed": (1, 2, 1, 2), "plant": (2, 4, 1, 2)}
+    assert stats.prior_hit_rate() == pytest.approx(0.5)
+    assert stats.presence["kitchen"] == {"oven": 1.0, "plant": 0.5, "bed": 0.5}
+    f = [0.5, 0.0, 1.0, 0.5, 1.0, 0.5]  # bedroom: bed oven plant; kitchen: bed oven plant
+    t = [0.9, 0.05, 0.3, 0.05, 0.9, 0.4]
+    expected = float(__import__("numpy").corrcoef(f, t)[0, 1])
+    assert stats.correlation == pytest.approx(expected)
+    assert stats.correlation_cells == 6
+
+
+def test_a_prior_that_is_an_oracle_of_rooms_hits_every_time():
+    a = _house("a", {"bedroom": ["bed"], "kitchen": ["oven"]})
+    hits = prior_hit_rates([a], {"bed": "bedroom", "oven": "kitchen"}, ("bed", "oven"))
+    assert hits == {"bed": (1, 1, 1, 1), "oven": (1, 1, 1, 1)}
+    r, cells = typicality_correlation({"bedroom": {"bed": 1.0}}, ["bedroom"], ["bed"],
+                                      _Knowledge().typicality)
+    assert cells == 1 and r != r  # one cell: no correlation to speak of (nan)
+
+
+def test_scenes_stats_prints_the_hit_rates_and_the_correlation(tmp_path, capsys):
+    assert cli.main(["scenes", "generate", "--count", "3", "--seed", "5", "--out",
+                     str(tmp_path)]) == 0
+    capsys.readouterr()
+    assert cli.main(["scenes", "stats", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("3 houses; families:")
+    for category in ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa", "all"):
+        assert re.search(rf"^\| {category} \|", out, re.M), category
+    assert re.search(r"Pearson r .*: -?\d\.\d{3} over \d+ cells", out)
+
+
+def test_no_service_reads_the_generators_styles_catalogue_or_statistics():
+    forbidden = re.compile(r"hsgnav\.scene\.(generator|catalogue|styles|stats|families)"
+                           r"|from hsgnav\.scene import (generator|catalogue|styles|stats)")
+    for path in (ROOT / "services").rglob("*.py"):
+        assert not forbidden.search(path.read_text(encoding="utf-8")), path
