@@ -458,7 +458,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "minilm=hsg:prior=minilm, hsg:hsg.update_every=5")
     ev.add_argument("--agent", action="append", choices=sorted(AGENT_SERVICES),
                     help="a run of this agent with its defaults (repeatable)")
-    ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy"],
+    ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy", "realistic"],
                     help="noise profile of the simulated detector (agents with a mapper)")
     ev.add_argument("--workers", type=int, default=1,
                     help="parallel pipelines per run, each under its own robot key")

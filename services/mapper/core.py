@@ -17,11 +17,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hsgnav.geometry import PinholeCamera
-from services.mapper.detector import Detector, DetectorInput, SimulatedDetector
+from services.mapper.detector import PROFILES, Detector, DetectorInput, SimulatedDetector
 from services.mapper.frontiers import Frontier, FrontierSettings, FrontierTracker
 from services.mapper.keyframes import KeyframeStore
 from services.mapper.objects import ObjectMap, ObjectMapSettings
 from services.mapper.occupancy import OccupancyMap, OccupancySettings
+from services.mapper.realistic import RealisticDetector
+
+# The simulated detectors a mapper can be configured with (``detector`` of the settings).
+DETECTOR_NAMES: tuple[str, ...] = (*PROFILES, "realistic")
 
 
 @dataclass(frozen=True)
@@ -29,7 +33,7 @@ class MapperSettings:
     occupancy: OccupancySettings = field(default_factory=OccupancySettings)
     frontiers: FrontierSettings = field(default_factory=FrontierSettings)
     objects: ObjectMapSettings = field(default_factory=ObjectMapSettings)
-    detector: str = "noisy"          # a profile of SimulatedDetector: perfect | noisy
+    detector: str = "noisy"          # one of DETECTOR_NAMES: perfect | noisy | realistic
     detector_seed: int = 0
     keyframe_every_steps: int = 5
     max_keyframes: int = 200
@@ -48,6 +52,19 @@ class MapperOutput:
 def episode_seed(base_seed: int, episode_id: str) -> int:
     """A detector seed that depends on the episode, not on the order episodes run in."""
     return (base_seed * 1_000_003 + zlib.crc32(episode_id.encode())) % (2**32)
+
+
+def make_detector(name: str, base_seed: int, episode_seed: int) -> Detector:
+    """The simulated detector ``name`` for one episode. ``perfect`` / ``noisy`` draw from
+    the episode's seed; ``realistic`` keys its view-tied errors on the base seed (the same
+    in every episode in a house) and its per-frame noise on the episode's."""
+    if name == "realistic":
+        detector = RealisticDetector(seed=base_seed)
+        detector.reset(episode_seed)
+        return detector
+    if name not in PROFILES:
+        raise ValueError(f"detector: must be one of {', '.join(DETECTOR_NAMES)}, got '{name}'")
+    return SimulatedDetector(name, seed=episode_seed)
 
 
 class MapperCore:
@@ -74,7 +91,7 @@ class MapperCore:
             if hasattr(self.detector, "reset"):
                 self.detector.reset(seed)
         else:
-            self.detector = SimulatedDetector(s.detector, seed=seed)
+            self.detector = make_detector(s.detector, s.detector_seed, seed)
         self.frontiers: list[Frontier] = []
 
     def integrate(self, *, rgb: np.ndarray, depth_m: np.ndarray, instance_id: np.ndarray,
@@ -92,7 +109,8 @@ class MapperCore:
         self.frontiers = self.frontier_tracker.update(self.occupancy, navigable)
         detections = self.detector.detect(DetectorInput(
             rgb=rgb, depth_m=depth_m, instance_id=instance_id,
-            instance_categories=instance_categories, step=step))
+            instance_categories=instance_categories, step=step, camera=cam, x_m=x_m,
+            y_m=y_m, yaw_rad=yaw_rad))
         visible_before = set(self.objects.objects)
         keyframe_id = self.keyframes.maybe_add(step, rgb, x_m, y_m, yaw_rad, [])
         upserted, removed = self.objects.integrate(detections, depth_m, rgb, cam, x_m, y_m,

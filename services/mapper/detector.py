@@ -20,6 +20,8 @@ from typing import Protocol
 import cv2
 import numpy as np
 
+from hsgnav.geometry import PinholeCamera
+
 
 @dataclass(frozen=True)
 class Detection:
@@ -33,17 +35,28 @@ class Detection:
     label: str
     score: float
     gt_instance_id: int = 0
+    # (colour name, RGB in [0, 1], share of the mask) measured by the detector; None: the
+    # object map names the colour itself (services/mapper/colors.py).
+    color: tuple[str, tuple[float, float, float], float] | None = None
 
 
 @dataclass(frozen=True)
 class DetectorInput:
-    """What a detector sees of one observation (the sim's semantic sensor included)."""
+    """What a detector sees of one observation (the sim's semantic sensor included).
+
+    ``camera`` and the agent's pose (``x_m``, ``y_m``, ``yaw_rad``) let a detector place
+    what it sees in the world (the realistic profile's viewpoint bins); None: unknown.
+    """
 
     rgb: np.ndarray                      # uint8 [H, W, 3]
     depth_m: np.ndarray                  # float32 [H, W], 0 = no reading
     instance_id: np.ndarray              # int32 [H, W], 0 = no object
     instance_categories: dict[int, str]  # instance id -> true category, ids in the frame
     step: int
+    camera: PinholeCamera | None = None
+    x_m: float = 0.0
+    y_m: float = 0.0
+    yaw_rad: float = 0.0
 
 
 class Detector(Protocol):

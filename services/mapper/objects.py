@@ -279,8 +279,11 @@ class ObjectMap:
         if int(np.count_nonzero(keep)) < s.min_points:
             return None
         points, rr, cc = points[keep], rr[keep], cc[keep]
-        step = max(1, len(rr) // s.color_samples)
-        name, color, share = dominant_color(rgb[rr[::step] + r0, cc[::step] + c0])
+        if det.color is not None:  # measured by the detector (the realistic profile)
+            name, color, share = det.color
+        else:
+            step = max(1, len(rr) // s.color_samples)
+            name, color, share = dominant_color(rgb[rr[::step] + r0, cc[::step] + c0])
         lo = np.array([points[:, i].min() for i in range(3)])
         hi = np.array([points[:, i].max() for i in range(3)])
         return _Observation(voxel_keys(points, s.voxel_m), lo, hi, det.label,

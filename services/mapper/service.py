@@ -30,8 +30,7 @@ from hsgnav.geometry import PinholeCamera
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError, ServiceFault
 from hsgnav.runtime.service import Service, service_main
-from services.mapper.core import MapperCore, MapperOutput, MapperSettings
-from services.mapper.detector import PROFILES
+from services.mapper.core import DETECTOR_NAMES, MapperCore, MapperOutput, MapperSettings
 from services.mapper.frontiers import Frontier
 from services.mapper.keyframes import KeyframeStore
 from services.mapper.objects import ObjectInstance
@@ -42,13 +41,13 @@ log = logging.getLogger(__name__)
 class MapperConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     """Keys of the mapper service (``HSGNAV_MAPPER__<KEY>`` in the environment)."""
 
-    detector: str = "noisy"      # perfect | noisy (the simulated detector's noise profile)
+    detector: str = "noisy"      # perfect | noisy | realistic (the simulated detector)
     detector_seed: int = 0
     rpc_timeout_s: float = 10.0
 
     def __post_init__(self) -> None:
-        if self.detector not in PROFILES:
-            raise ValueError(f"detector: must be one of {', '.join(PROFILES)}, "
+        if self.detector not in DETECTOR_NAMES:
+            raise ValueError(f"detector: must be one of {', '.join(DETECTOR_NAMES)}, "
                              f"got '{self.detector}'")
 
 
