@@ -19,7 +19,7 @@ the default houses). Each pose is rendered with the scene's ``SimWorld`` (throug
 ``SimCore.assets``) and fed to ``MapperCore.integrate`` exactly as the sim service sends
 it: rgb, depth, instance ids as uint16, ``visible_categories``, pose and step. The same
 frames go to two mappers, detector ``perfect`` and ``noisy`` (episode id = scene id,
-detector seed 0).
+detector seed 0), and with ``--realistic`` to a third, detector ``realistic``.
 
 Objects (evaluation only; the mapper never sees this): a GT object is *seen* when it has
 >= 200 px (scaled by the pixel count at other resolutions) in at least one frame's
@@ -46,6 +46,7 @@ integrate); "other" = the rest (keyframes, bookkeeping). Rendering is not timed.
 
     python benchmarks/bench_mapping.py [--houses 8] [--seed 0] [--max-steps 1500]
                                        [--resolution 640x480|320x240] [--cpu 0]
+                                       [--realistic]
 """
 
 from __future__ import annotations
@@ -62,6 +63,8 @@ def _parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--max-steps", type=int, default=1500, help="frames per house at most")
     ap.add_argument("--resolution", default="640x480", choices=("640x480", "320x240"))
     ap.add_argument("--cpu", type=int, default=0, help="core to pin to; -1: do not pin")
+    ap.add_argument("--realistic", action="store_true",
+                    help="a third mapper with the realistic detector")
     ap.add_argument("--cases", type=int, default=12,
                     help="misses / duplicates / label errors listed per detector")
     return ap.parse_args(argv)
@@ -104,7 +107,8 @@ from services.sim.service import visible_categories  # noqa: E402
 
 cv2.setNumThreads(1)
 
-PROFILES = ("perfect", "noisy")
+PROFILES = ("perfect", "noisy") + (("realistic",) if ARGS is not None and ARGS.realistic
+                                   else ())
 SPIN = 12                 # turns of 30 deg on arrival
 ARRIVE_M = 0.25           # a room point is reached within this (the goal disc)
 OPEN_M = 0.3              # preferred clearance of a room point from non-navigable cells
@@ -459,8 +463,8 @@ def run_house(scene: Scene, profile: CameraProfile, max_steps: int) -> HouseResu
     objects = {name: score_objects(scene, run, seen, max_px, max_depth_px, frames)
                for name, run in runs.items()}
     occ = score_occupancy(scene, assets.grid, runs["perfect"].core)
-    identical = np.array_equal(runs["perfect"].core.occupancy.grid,
-                               runs["noisy"].core.occupancy.grid)
+    identical = all(np.array_equal(runs["perfect"].core.occupancy.grid, r.core.occupancy.grid)
+                    for r in runs.values())
     sim.close()
     return HouseResult(scene, frames, tour, objects, occ, identical,
                        {n: dict(r.times) for n, r in runs.items()},
@@ -533,7 +537,7 @@ def report(results: list[HouseResult], args, profile: CameraProfile, total_s: fl
     tot.gt_free_seen = seen_free_m2 / max(tot.gt_free_m2, 1e-9)
     tours = {k: sum(r.tour[k] for r in results) for k in results[0].tour}
     print(occ_row("**all**", tot, n_frames, tours))
-    print(f"\nperfect and noisy occupancy grids identical: "
+    print(f"\n{', '.join(PROFILES)} occupancy grids identical: "
           f"{all(r.occupancy_identical for r in results)}\n")
     print(f"Timing per frame, ms (one core, {profile.width_px}x{profile.height_px}, "
           f"{n_frames} frames):\n")
@@ -558,7 +562,7 @@ def report(results: list[HouseResult], args, profile: CameraProfile, total_s: fl
           "perfect / noisy | explored m2 | wall s |")
     print("|---" + "|---:" * 7 + "|")
     for r in results:
-        tp, tn = (np.asarray(r.times[n]["integrate"]) for n in PROFILES)
+        tp, tn = (np.asarray(r.times[n]["integrate"]) for n in ("perfect", "noisy"))
         print(f"| {r.scene.id} | {np.median(tp):.2f} | {np.percentile(tp, 90):.2f} "
               f"| {np.median(tn):.2f} | {np.percentile(tn, 90):.2f} "
               f"| {r.final_instances['perfect']} / {r.final_instances['noisy']} "
