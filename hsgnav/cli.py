@@ -48,18 +48,23 @@ def _span(kind: type) -> Callable[[str], tuple]:
 
 
 def cmd_scenes_generate(args: argparse.Namespace) -> int:
-    from hsgnav.scene.generator import HouseSize, generate_houses
+    import dataclasses
+
+    from hsgnav.scene.generator import family_size, generate_houses
     from hsgnav.scene.model import save_scene
 
     try:
         given = {"rooms": args.rooms, "area_m2": args.area_m2}
-        size = HouseSize(**{k: v for k, v in given.items() if v is not None})
+        size = dataclasses.replace(family_size(args.family),
+                                   **{k: v for k, v in given.items() if v is not None})
+        scenes = generate_houses(args.count, args.seed, prefix=args.prefix, size=size,
+                                 family=args.family)
     except ValueError as exc:
         print(f"hsgnav scenes generate: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for scene in generate_houses(args.count, args.seed, prefix=args.prefix, size=size):
+    for scene in scenes:
         save_scene(scene, out / f"{scene.id}.scene.json")
         print(f"wrote {out / f'{scene.id}.scene.json'} ({len(scene.rooms)} rooms, "
               f"{len(scene.objects)} objects)")
@@ -395,6 +400,8 @@ def cmd_router(args: argparse.Namespace) -> int:
 # --- parser -------------------------------------------------------------------------------
 
 def build_parser() -> argparse.ArgumentParser:
+    from hsgnav.scene.families import FAMILIES
+
     parser = argparse.ArgumentParser(prog="hsgnav", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("-v", "--verbose", action="store_true")
@@ -418,11 +425,17 @@ def build_parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--out", required=True)
     gen.add_argument("--prefix", default="house")
+    gen.add_argument("--family", default="hallway", choices=FAMILIES,
+                     help="house family (default %(default)s): hallway (rooms off a "
+                     "hallway), wings (2-3 wings, 200-450 m2, joined by long corridors), "
+                     "suites (rooms behind rooms), open-plan (zones without walls)")
     gen.add_argument("--rooms", type=_span(int), metavar="MIN-MAX",
-                     help="rooms per house, drawn uniformly (default 4-12)")
+                     help="rooms per house, drawn uniformly (default per family; "
+                     "hallway 4-12, wings 11-18, suites 8-13, open-plan 7-11)")
     gen.add_argument("--area-m2", type=_span(float), metavar="MIN-MAX",
-                     help="floor area the house is clipped to (default 55-240; each room "
-                     "draws 10-18 m2 before the clip)")
+                     help="floor area the house is clipped to (default per family; "
+                     "hallway 55-240, each room drawing 10-18 m2 before the clip; wings "
+                     "210-440; suites and open-plan 90-240)")
     gen.set_defaults(func=cmd_scenes_generate)
     show = scenes.add_parser("show", help="top-down PNG of a scene file")
     show.add_argument("scene")

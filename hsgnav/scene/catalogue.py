@@ -882,6 +882,13 @@ ROOM_RULES: dict[str, tuple[Rule, ...]] = {
         _r("cabinet", 0.5),
         _r("trash_can", 0.2, mode="corner"),
     ),
+    # a placeholder until the per-room contents module lands: shelving and a fridge
+    "pantry": (
+        _r("refrigerator", 0.6, mode="corner"),
+        _r("cabinet", 0.9, required=True),
+        _r("bookshelf", 0.5),
+        _r("trash_can", 0.4, mode="corner"),
+    ),
 }
 
 ROOM_TYPES = tuple(ROOM_RULES)

@@ -25,19 +25,29 @@ import numpy as np
 from scipy import ndimage
 
 from hsgnav.scene import catalogue as cat
-from hsgnav.scene.model import Room, Scene, SceneObject, Vec2, Vec3, Wall
+from hsgnav.scene import families
+from hsgnav.scene.layout import (
+    DEFAULT_SIZE,
+    GRID_M,
+    SIZE_RANK,
+    WALL_THICKNESS_M,
+    Doorway,
+    HouseSize,
+    Layout,
+    Rect,
+    bsp,
+    door_edges,
+    layout_walls,
+    place_doorway,
+    reorient,
+    snap,
+)
+from hsgnav.scene.model import Room, Scene, SceneObject, Vec3
 
-GRID_M = 0.05  # every wall and room corner lies on this grid
-WALL_THICKNESS_M = 0.1
 WALL_HEIGHT_M = 2.5
-ROOM_COUNT = (4, 12)  # the default size; HouseSize makes bigger (or smaller) houses
-HOUSE_AREA_M2 = (55.0, 240.0)  # inside the 50-250 m2 promise, leaving room for snapping
 ROOM_AREA_M2 = (10.0, 18.0)  # per room, before the house area is clipped
-MIN_ROOM_SIDE_M = 2.2
 HALLWAY_WIDTH_M = (1.4, 1.8)
 MIN_BAND_DEPTH_M = 2.6
-DOOR_WIDTH_M = (0.9, 1.2)
-DOOR_JAMB_M = 0.25  # wall kept on either side of a doorway
 DOOR_KEEPOUT_DEPTH_M = 0.9  # no object this close in front of a doorway, on either side
 DOOR_KEEPOUT_SIDE_M = 0.15
 DOOR_PROBE_M = 0.35  # where "at the doorway" is tested for reachability
@@ -47,161 +57,36 @@ FURNITURE_GAP_M = 0.02
 MAX_FILL = 0.4  # share of a room's floor that furniture may cover
 MAX_FILL_HALLWAY = 0.15
 MIN_FREE_SHARE = 0.25  # share of a room's floor that must stay navigable
-EXTRA_DOOR_P = 0.25
 
 _SIDE_YAW_RAD = {"N": 0.0, "W": math.pi / 2, "S": math.pi, "E": -math.pi / 2}
 
 
-def _snap(value_m: float) -> float:
-    return round(round(value_m / GRID_M) * GRID_M, 3)
-
-
 # --- layout ----------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Rect:
-    x0: float
-    y0: float
-    x1: float
-    y1: float
-
-    @property
-    def width_m(self) -> float:
-        return self.x1 - self.x0
-
-    @property
-    def depth_m(self) -> float:
-        return self.y1 - self.y0
-
-    @property
-    def area_m2(self) -> float:
-        return self.width_m * self.depth_m
-
-    def inset(self, margin_m: float) -> Rect:
-        return Rect(self.x0 + margin_m, self.y0 + margin_m, self.x1 - margin_m,
-                    self.y1 - margin_m)
-
-    def polygon(self) -> tuple[Vec2, ...]:
-        """Counter-clockwise corners."""
-        return ((self.x0, self.y0), (self.x1, self.y0), (self.x1, self.y1), (self.x0, self.y1))
-
-
-@dataclass(frozen=True)
-class Doorway:
-    """A gap [lo_m, hi_m] in the wall between two rooms.
-
-    ``axis`` "x": the wall runs along x on the line y = coord_m; "y": along y on x = coord_m.
-    """
-
-    rooms: tuple[int, int]
-    axis: str
-    coord_m: float
-    lo_m: float
-    hi_m: float
-
-
-@dataclass(frozen=True)
-class HouseSize:
-    """How many rooms a house has and the floor area it is clipped to, both drawn
-    uniformly per house. The default is the 4-12 room, 55-240 m2 house of every
-    benchmark so far; a bigger size gives the agent more rooms to search (the episodes'
-    start-to-goal distances grow little: docs/BENCHMARKS.md, "Bigger houses")."""
-
-    rooms: tuple[int, int] = ROOM_COUNT
-    area_m2: tuple[float, float] = HOUSE_AREA_M2
-
-    def __post_init__(self) -> None:
-        (r_lo, r_hi), (a_lo, a_hi) = self.rooms, self.area_m2
-        if not 2 <= r_lo <= r_hi:  # one room would be an empty living room (no doorway)
-            raise ValueError(f"house size: rooms must be 2 <= min <= max, got {self.rooms}")
-        if not 0 < a_lo <= a_hi:
-            raise ValueError(f"house size: area_m2 must be 0 < min <= max, got {self.area_m2}")
-        if a_hi < r_hi * MIN_ROOM_SIDE_M ** 2 * 1.5:
-            raise ValueError(f"house size: {a_hi} m2 is too small for {r_hi} rooms of at "
-                             f"least {MIN_ROOM_SIDE_M} m a side; raise area_m2's maximum")
-
-
-@dataclass(frozen=True)
-class Layout:
-    rects: tuple[Rect, ...]
-    types: tuple[str, ...]
-    doorways: tuple[Doorway, ...]
-
-
-def _split(rng: np.random.Generator, rect: Rect) -> tuple[Rect, Rect] | None:
-    """Cut a rectangle across its longer side (either side when nearly square)."""
-    w, d = rect.width_m, rect.depth_m
-    if max(w, d) < 2 * MIN_ROOM_SIDE_M:
-        return None
-    across_x = w > d if max(w, d) / min(w, d) > 1.25 else bool(rng.random() < 0.5)
-    if across_x and w < 2 * MIN_ROOM_SIDE_M:
-        across_x = False
-    if not across_x and d < 2 * MIN_ROOM_SIDE_M:
-        across_x = True
-    lo, hi = (rect.x0, rect.x1) if across_x else (rect.y0, rect.y1)
-    cut = _snap(lo + float(rng.uniform(0.38, 0.62)) * (hi - lo))
-    cut = min(max(cut, lo + MIN_ROOM_SIDE_M), hi - MIN_ROOM_SIDE_M)
-    if across_x:
-        return Rect(rect.x0, rect.y0, cut, rect.y1), Rect(cut, rect.y0, rect.x1, rect.y1)
-    return Rect(rect.x0, rect.y0, rect.x1, cut), Rect(rect.x0, cut, rect.x1, rect.y1)
-
-
-def _bsp(rng: np.random.Generator, rect: Rect, n_rooms: int) -> list[Rect]:
-    """Split ``rect`` into up to ``n_rooms`` rooms, always cutting a large one."""
-    leaves = [rect]
-    while len(leaves) < n_rooms:
-        areas = np.array([r.area_m2 if max(r.width_m, r.depth_m) >= 2 * MIN_ROOM_SIDE_M else 0.0
-                          for r in leaves])
-        if areas.sum() == 0:
-            break
-        i = int(rng.choice(len(leaves), p=areas ** 2 / (areas ** 2).sum()))
-        halves = _split(rng, leaves[i])
-        if halves is None:
-            break
-        leaves[i:i + 1] = list(halves)
-    return leaves
-
 
 def _house_rects(rng: np.random.Generator, n_rooms: int,
                  area_m2: tuple[float, float]) -> tuple[list[Rect], int | None]:
     """Room rectangles of one house and the index of its hallway (None without one)."""
     area = float(np.clip(n_rooms * rng.uniform(*ROOM_AREA_M2), *area_m2))
     aspect = float(rng.uniform(1.0, 1.7))
-    width = _snap(math.sqrt(area * aspect))
-    depth = _snap(area / width)
+    width = snap(math.sqrt(area * aspect))
+    depth = snap(area / width)
     if n_rooms < 5 or (n_rooms == 5 and rng.random() < 0.5):
-        return _bsp(rng, Rect(0.0, 0.0, width, depth), n_rooms), None
-    hall_w = _snap(float(rng.uniform(*HALLWAY_WIDTH_M)))
+        return bsp(rng, Rect(0.0, 0.0, width, depth), n_rooms), None
+    hall_w = snap(float(rng.uniform(*HALLWAY_WIDTH_M)))
     rest = depth - hall_w
     others = n_rooms - 1
     if rest < 2 * MIN_BAND_DEPTH_M:  # too shallow for rooms on both sides: hall along one
         hall = Rect(0.0, 0.0, width, hall_w)
-        return [hall] + _bsp(rng, Rect(0.0, hall_w, width, depth), others), 0
-    low = _snap(float(rng.uniform(0.4, 0.6)) * rest)
+        return [hall] + bsp(rng, Rect(0.0, hall_w, width, depth), others), 0
+    low = snap(float(rng.uniform(0.4, 0.6)) * rest)
     low = min(max(low, MIN_BAND_DEPTH_M), rest - MIN_BAND_DEPTH_M)
     n_low = int(np.clip(round(others * low / rest), 1, others - 1))
     hall = Rect(0.0, low, width, low + hall_w)
-    below = _bsp(rng, Rect(0.0, 0.0, width, low), n_low)
-    above = _bsp(rng, Rect(0.0, low + hall_w, width, depth), others - n_low)
+    below = bsp(rng, Rect(0.0, 0.0, width, low), n_low)
+    above = bsp(rng, Rect(0.0, low + hall_w, width, depth), others - n_low)
     return below + [hall] + above, len(below)
 
 
-def _reorient(rng: np.random.Generator, rects: list[Rect]) -> list[Rect]:
-    """Random transpose and mirrors, so hallways and big rooms are not always in one place."""
-    width = max(r.x1 for r in rects)
-    depth = max(r.y1 for r in rects)
-    out = rects
-    if rng.random() < 0.5:
-        out = [Rect(width - r.x1, r.y0, width - r.x0, r.y1) for r in out]
-    if rng.random() < 0.5:
-        out = [Rect(r.x0, depth - r.y1, r.x1, depth - r.y0) for r in out]
-    if rng.random() < 0.5:
-        out = [Rect(r.y0, r.x0, r.y1, r.x1) for r in out]
-    return [Rect(*(round(v, 3) for v in (r.x0, r.y0, r.x1, r.y1))) for r in out]
-
-
-_SIZE_RANK = {"living_room": 0.0, "bedroom": 1.5, "dining_room": 2.0, "kitchen": 2.2,
-              "office": 3.0, "laundry": 4.5, "bathroom": 5.0}
 _EXTRA_TYPES = {"bedroom": 3.0, "bathroom": 1.2, "dining_room": 1.2, "office": 1.0,
                 "laundry": 0.7}
 
@@ -226,151 +111,30 @@ def _assign_types(rng: np.random.Generator, rects: list[Rect], hall: int | None)
     rooms = [i for i in range(len(rects)) if i != hall]
     types = _room_types(rng, len(rooms))
     by_area = sorted(rooms, key=lambda i: -rects[i].area_m2 * float(rng.uniform(0.85, 1.15)))
-    by_rank = sorted(types, key=lambda t: _SIZE_RANK[t] + float(rng.uniform(-0.6, 0.6)))
+    by_rank = sorted(types, key=lambda t: SIZE_RANK[t] + float(rng.uniform(-0.6, 0.6)))
     out = ["hallway"] * len(rects)
     for i, room_type in zip(by_area, by_rank, strict=True):
         out[i] = room_type
     return out
 
 
-def _shared_edges(rects: list[Rect]) -> list[tuple[int, int, str, float, float, float]]:
-    """(i, j, axis, coord, lo, hi) for room pairs sharing enough wall for a doorway."""
-    need = DOOR_WIDTH_M[0] + 2 * DOOR_JAMB_M
-    edges = []
-    for i, a in enumerate(rects):
-        for j in range(i + 1, len(rects)):
-            b = rects[j]
-            if a.x1 == b.x0 or b.x1 == a.x0:
-                axis, coord = "y", (a.x1 if a.x1 == b.x0 else a.x0)
-                lo, hi = max(a.y0, b.y0), min(a.y1, b.y1)
-            elif a.y1 == b.y0 or b.y1 == a.y0:
-                axis, coord = "x", (a.y1 if a.y1 == b.y0 else a.y0)
-                lo, hi = max(a.x0, b.x0), min(a.x1, b.x1)
-            else:
-                continue
-            if hi - lo >= need - 1e-9:
-                edges.append((i, j, axis, coord, lo, hi))
-    return edges
-
-
-def _edge_weight(rng: np.random.Generator, types: list[str], i: int, j: int) -> float:
-    """Lower is preferred: hallways and living rooms are hubs, bathrooms leaves."""
-    w = float(rng.random())
-    pair = {types[i], types[j]}
-    w -= 1.0 if "hallway" in pair else 0.0
-    w -= 0.5 if "living_room" in pair else 0.0
-    w += 1.0 if pair & {"bathroom", "laundry"} else 0.0
-    w += 0.7 if pair == {"bedroom"} else 0.0
-    return w
-
-
-def _door_edges(rng: np.random.Generator, rects: list[Rect], types: list[str]) -> list | None:
-    """Edges of a spanning tree (Kruskal) plus a few extras; None if rooms cannot connect."""
-    edges = _shared_edges(rects)
-    weighted = sorted(((_edge_weight(rng, types, e[0], e[1]), k) for k, e in enumerate(edges)))
-    parent = list(range(len(rects)))
-
-    def root(i: int) -> int:
-        while parent[i] != i:
-            parent[i] = parent[parent[i]]
-            i = parent[i]
-        return i
-
-    chosen = []
-    for _, k in weighted:
-        i, j = edges[k][0], edges[k][1]
-        if root(i) != root(j):
-            parent[root(i)] = root(j)
-            chosen.append(edges[k])
-        elif {types[i], types[j]} & {"bathroom", "laundry", "bedroom"} == set():
-            if rng.random() < EXTRA_DOOR_P:
-                chosen.append(edges[k])
-    if len({root(i) for i in range(len(rects))}) != 1:
-        return None
-    return sorted(chosen, key=lambda e: (e[0], e[1]))
-
-
-def _doorway(rng: np.random.Generator, edge: tuple) -> Doorway:
-    i, j, axis, coord, lo, hi = edge
-    n_widths = round((DOOR_WIDTH_M[1] - DOOR_WIDTH_M[0]) / GRID_M)
-    width = DOOR_WIDTH_M[0] + GRID_M * int(rng.integers(n_widths + 1))
-    width = min(width, _snap(hi - lo - 2 * DOOR_JAMB_M) - 1e-9)
-    width = _snap(max(width, DOOR_WIDTH_M[0]))
-    first = math.ceil((lo + DOOR_JAMB_M) / GRID_M - 1e-6)
-    last = math.floor((hi - DOOR_JAMB_M - width) / GRID_M + 1e-6)
-    start = round(GRID_M * int(rng.integers(first, last + 1)), 3)
-    return Doorway((i, j), axis, coord, start, round(start + width, 3))
-
-
-def plan_layout(rng: np.random.Generator, size: HouseSize = HouseSize()) -> Layout:
+def plan_layout(rng: np.random.Generator, size: HouseSize = DEFAULT_SIZE) -> Layout:
     """Rooms, their types and doorways; retried until every room can be reached."""
     n_rooms = int(rng.integers(size.rooms[0], size.rooms[1] + 1))
     for _ in range(200):
         rects, hall = _house_rects(rng, n_rooms, size.area_m2)
         if len(rects) != n_rooms:  # the cuts ran out of space: draw another house shape
             continue
-        rects = _reorient(rng, rects)
+        rects = reorient(rng, rects)
         types = _assign_types(rng, rects, hall)
-        edges = _door_edges(rng, rects, types)
+        edges = door_edges(rng, rects, types)
         if edges is not None:
-            doorways = tuple(_doorway(rng, e) for e in edges)
+            doorways = tuple(place_doorway(rng, e) for e in edges)
             return Layout(tuple(rects), tuple(types), doorways)
     raise RuntimeError("could not lay out a connected house")  # pragma: no cover
 
 
 # --- walls -----------------------------------------------------------------------------
-
-def _merge(intervals: list[tuple[float, float]]) -> list[tuple[float, float]]:
-    out: list[tuple[float, float]] = []
-    for lo, hi in sorted(intervals):
-        if out and lo <= out[-1][1] + 1e-9:
-            out[-1] = (out[-1][0], max(out[-1][1], hi))
-        else:
-            out.append((lo, hi))
-    return out
-
-
-def _cut_gaps(lo: float, hi: float, gaps: list[tuple[float, float]]
-              ) -> list[tuple[float, float, bool, bool]]:
-    """Pieces of [lo, hi] outside the gaps, with whether each end is a door jamb."""
-    pieces, start, start_jamb = [], lo, False
-    for g_lo, g_hi in sorted(gaps):
-        if g_hi <= lo or g_lo >= hi:
-            continue
-        if g_lo > start:
-            pieces.append((start, g_lo, start_jamb, True))
-        start, start_jamb = g_hi, True
-    if hi > start:
-        pieces.append((start, hi, start_jamb, False))
-    return pieces
-
-
-def layout_walls(layout: Layout) -> tuple[Wall, ...]:
-    """One wall per stretch of room boundary, cut at doorways.
-
-    Shared boundaries are merged so two rooms never get two walls; wall ends that are not
-    door jambs run on by half a thickness so corners close without notches.
-    """
-    lines: dict[tuple[str, float], list[tuple[float, float]]] = {}
-    for r in layout.rects:
-        for key, span in ((("x", r.y0), (r.x0, r.x1)), (("x", r.y1), (r.x0, r.x1)),
-                          (("y", r.x0), (r.y0, r.y1)), (("y", r.x1), (r.y0, r.y1))):
-            lines.setdefault(key, []).append(span)
-    half = WALL_THICKNESS_M / 2
-    walls = []
-    for axis, coord in sorted(lines):
-        gaps = [(d.lo_m, d.hi_m) for d in layout.doorways
-                if d.axis == axis and d.coord_m == coord]
-        for lo, hi in _merge(lines[(axis, coord)]):
-            for a, b, a_jamb, b_jamb in _cut_gaps(lo, hi, gaps):
-                a = a if a_jamb else a - half
-                b = b if b_jamb else b + half
-                ends = ((a, coord), (b, coord)) if axis == "x" else ((coord, a), (coord, b))
-                walls.append(Wall(tuple(round(v, 3) for v in ends[0]),  # type: ignore[arg-type]
-                                  tuple(round(v, 3) for v in ends[1]),  # type: ignore[arg-type]
-                                  WALL_THICKNESS_M))
-    return tuple(walls)
-
 
 # --- furnishing geometry ---------------------------------------------------------------
 
@@ -751,10 +515,31 @@ def _rooms_doorways(layout: Layout, index: int) -> list[Doorway]:
 
 # --- public ----------------------------------------------------------------------------
 
-def generate_house(seed: int, house_id: str, size: HouseSize = HouseSize()) -> Scene:
-    """A furnished house, the same for the same seed and size on every machine."""
+FAMILIES = families.FAMILIES
+
+
+def family_size(family: str) -> HouseSize:
+    """The house size a family draws from when none is given."""
+    _check_family(family)
+    return families.FAMILY_SIZES.get(family, DEFAULT_SIZE)
+
+
+def _check_family(family: str) -> None:
+    if family not in FAMILIES:
+        raise ValueError(f"unknown house family '{family}'; choose one of {', '.join(FAMILIES)}")
+
+
+def generate_house(seed: int, house_id: str, size: HouseSize | None = None,
+                   family: str = "hallway") -> Scene:
+    """A furnished house of ``family`` (:data:`FAMILIES`), the same for the same seed,
+    size and family on every machine; ``size`` defaults to :func:`family_size`. The
+    hallway house draws exactly what it drew before families existed."""
+    size = size or family_size(family)
     rng = np.random.default_rng(seed)
-    layout = plan_layout(rng, size)
+    if family == "hallway":
+        layout = plan_layout(rng, size)
+    else:
+        layout = families.PLANNERS[family](rng, size)
     rooms = tuple(Room(f"r{i}", t, r.polygon())
                   for i, (r, t) in enumerate(zip(layout.rects, layout.types, strict=True)))
     objects: list[SceneObject] = []
@@ -763,7 +548,8 @@ def generate_house(seed: int, house_id: str, size: HouseSize = HouseSize()) -> S
         furnisher.furnish()
         for item in furnisher.items:
             objects.append(_to_object(item, f"o{len(objects)}", f"r{i}", rng))
-    return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), tuple(objects))
+    return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), tuple(objects),
+                 extra={"generator": {"family": family}})
 
 
 def house_seeds(count: int, seed: int) -> list[int]:
@@ -773,7 +559,8 @@ def house_seeds(count: int, seed: int) -> list[int]:
 
 
 def generate_houses(count: int, seed: int, prefix: str = "house",
-                    size: HouseSize = HouseSize()) -> list[Scene]:
-    """``count`` houses with ids ``{prefix}_0000``, ``{prefix}_0001``, ..."""
-    return [generate_house(s, f"{prefix}_{i:04d}", size)
+                    size: HouseSize | None = None, family: str = "hallway") -> list[Scene]:
+    """``count`` houses of ``family`` with ids ``{prefix}_0000``, ``{prefix}_0001``, ..."""
+    _check_family(family)
+    return [generate_house(s, f"{prefix}_{i:04d}", size, family)
             for i, s in enumerate(house_seeds(count, seed))]

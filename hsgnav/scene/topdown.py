@@ -26,7 +26,7 @@ FONT = cv2.FONT_HERSHEY_SIMPLEX
 ROOM_RGB = {
     "living_room": (250, 232, 205), "kitchen": (252, 246, 196), "dining_room": (246, 224, 236),
     "bedroom": (212, 228, 250), "bathroom": (204, 240, 238), "office": (222, 242, 212),
-    "hallway": (232, 232, 232), "laundry": (232, 222, 248),
+    "hallway": (232, 232, 232), "laundry": (232, 222, 248), "pantry": (240, 228, 200),
 }
 DEFAULT_ROOM_RGB = (240, 240, 240)
 
@@ -233,7 +233,8 @@ def _draw_scale_bar(canvas: TopDownCanvas) -> None:
 
 def _draw_title(canvas: TopDownCanvas, scene: Scene) -> None:
     area_m2 = sum(_polygon_area_m2(r.polygon) for r in scene.rooms)
-    text = (f"{scene.id}   {len(scene.rooms)} rooms, {area_m2:.0f} m2, "
+    family = "" if scene.family == "custom" else f"   {scene.family}"
+    text = (f"{scene.id}{family}   {len(scene.rooms)} rooms, {area_m2:.0f} m2, "
             f"{len(scene.objects)} objects")
     room_px = canvas.image.shape[1] - 2 * canvas.margin_px
     width_px = cv2.getTextSize(text, FONT, 0.6, 1)[0][0]
