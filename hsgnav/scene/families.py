@@ -25,6 +25,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from hsgnav.scene.layout import (
+    DOOR_KEEPOUT_DEPTH_M,
     MIN_ROOM_SIDE_M,
     SIZE_RANK,
     Doorway,
@@ -44,6 +45,7 @@ CONNECTOR_LENGTH_M = (6.0, 10.0)  # a wings house's corridors between wings
 WING_BAND_DEPTH_M = (3.0, 4.3)  # under 2 * MIN_ROOM_SIDE_M: every band room meets the hall
 SUITE_BAND_DEPTH_M = (3.4, 5.4)
 MIN_ZONE_SIDE_M = 3.2  # open-plan zones keep furniture room beside 0.9 m walkways
+MIN_ZONE_WALL_M = 2.6  # outer wall a zone keeps clear of walkways (a sofa, a counter)
 INNER_SIDE_M = (2.2, 2.9)  # en-suite, study, pantry: their side along the host's long side
 MIN_HOST_SIDE_M = 2.6
 _TRIES = 300
@@ -341,12 +343,29 @@ def plan_open_plan_layout(rng: np.random.Generator,
 
 
 def _zones(rng: np.random.Generator, area: Rect, n_zones: int) -> list[Rect] | None:
+    """The open area cut into zones, each with a stretch of outer wall to furnish."""
     leaves = bsp(rng, area, n_zones)
     if len(leaves) != n_zones:
         return None
     if min(min(r.width_m, r.depth_m) for r in leaves) < MIN_ZONE_SIDE_M - 1e-6:
         return None
+    if min(_free_wall_m(z, area) for z in leaves) < MIN_ZONE_WALL_M:
+        return None
     return leaves
+
+
+def _free_wall_m(zone: Rect, area: Rect) -> float:
+    """The longest outer wall of a zone, less the walkways the furnisher keeps clear along
+    the open edges at its ends: a zone between two open edges has little wall left."""
+    walk = DOOR_KEEPOUT_DEPTH_M
+    open_x = walk * ((zone.x0 > area.x0 + 1e-6) + (zone.x1 < area.x1 - 1e-6))
+    open_y = walk * ((zone.y0 > area.y0 + 1e-6) + (zone.y1 < area.y1 - 1e-6))
+    best = 0.0
+    if zone.y0 <= area.y0 + 1e-6 or zone.y1 >= area.y1 - 1e-6:
+        best = max(best, zone.width_m - open_x)
+    if zone.x0 <= area.x0 + 1e-6 or zone.x1 >= area.x1 - 1e-6:
+        best = max(best, zone.depth_m - open_y)
+    return best
 
 
 def _try_open_plan(rng: np.random.Generator, n_rooms: int, size: HouseSize) -> Layout | None:

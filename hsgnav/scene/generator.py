@@ -28,6 +28,7 @@ from hsgnav.scene import catalogue as cat
 from hsgnav.scene import families
 from hsgnav.scene.layout import (
     DEFAULT_SIZE,
+    DOOR_KEEPOUT_DEPTH_M,
     GRID_M,
     SIZE_RANK,
     WALL_THICKNESS_M,
@@ -48,7 +49,6 @@ WALL_HEIGHT_M = 2.5
 ROOM_AREA_M2 = (10.0, 18.0)  # per room, before the house area is clipped
 HALLWAY_WIDTH_M = (1.4, 1.8)
 MIN_BAND_DEPTH_M = 2.6
-DOOR_KEEPOUT_DEPTH_M = 0.9  # no object this close in front of a doorway, on either side
 DOOR_KEEPOUT_SIDE_M = 0.15
 DOOR_PROBE_M = 0.35  # where "at the doorway" is tested for reachability
 CLEARANCE_M = 0.22  # robot radius 0.18 m plus a margin for rasterisation

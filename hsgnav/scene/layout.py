@@ -22,6 +22,7 @@ HOUSE_AREA_M2 = (55.0, 240.0)  # inside the 50-250 m2 promise, leaving room for 
 MIN_ROOM_SIDE_M = 2.2
 DOOR_WIDTH_M = (0.9, 1.2)
 DOOR_JAMB_M = 0.25  # wall kept on either side of a doorway
+DOOR_KEEPOUT_DEPTH_M = 0.9  # no object this close in front of a doorway, on either side
 EXTRA_DOOR_P = 0.25
 
 def snap(value_m: float) -> float:
