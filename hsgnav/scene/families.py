@@ -101,7 +101,8 @@ def _assign_by_area(rng: np.random.Generator, rects: list[Rect], types: list[str
 
 def _mix(rng: np.random.Generator, first: list[str], extra: dict[str, float], n: int
          ) -> list[str]:
-    """``first``, then ``n - len(first)`` more drawn by weight (at most two of a kind)."""
+    """``first``, then ``n - len(first)`` more drawn by weight (at most five bedrooms and
+    two of any other kind)."""
     types = list(first)
     while len(types) < n:
         options = [t for t in extra if types.count(t) < 2 + (t == "bedroom") * 3]
@@ -134,11 +135,12 @@ def _finish(rng: np.random.Generator, rects: list[Rect], types: list[str],
 
 
 def _draw_rooms(rng: np.random.Generator, size: HouseSize, family: str) -> int:
-    n = int(rng.integers(size.rooms[0], size.rooms[1] + 1))
-    if n < MIN_ROOMS[family]:
-        raise ValueError(f"{family} houses need at least {MIN_ROOMS[family]} rooms, "
+    """The house's room count, drawn from the size's range above the family's minimum."""
+    least = MIN_ROOMS[family]
+    if size.rooms[1] < least:
+        raise ValueError(f"{family} houses need at least {least} rooms, "
                          f"the size allows {size.rooms[1]}")
-    return n
+    return int(rng.integers(max(size.rooms[0], least), size.rooms[1] + 1))
 
 
 def _band_depths(rng: np.random.Generator, depth_m: tuple[float, float]) -> tuple[float, float]:
