@@ -4,7 +4,9 @@ A house is a rectangle cut into axis-aligned rooms: from six rooms (and in half 
 five-room houses) a hallway runs across it and each band beside it is split recursively
 (a BSP); smaller houses are split directly. Doorways sit on a spanning tree of the room
 adjacency graph (plus a few extra edges), so every room is reachable from every other,
-and the outer walls stay closed.
+and the outer walls stay closed. That is the ``hallway`` family; :mod:`hsgnav.scene.families`
+lays out the others (``wings``, ``suites``, ``open-plan``), furnished the same way, and
+:mod:`hsgnav.scene.layout` holds the pieces they share.
 
 Rooms are then furnished from :mod:`hsgnav.scene.catalogue`. Every placement is checked
 against the rules a robot of radius 0.18 m needs: inside the room, clear of other
