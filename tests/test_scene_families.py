@@ -14,7 +14,7 @@ import pytest
 
 from hsgnav.cli import main
 from hsgnav.scene.families import CONNECTOR_LENGTH_M, FAMILY_SIZES, plan_wings_layout, wings
-from hsgnav.scene.generator import FAMILIES, generate_house, generate_houses
+from hsgnav.scene.generator import FAMILIES, HouseSize, generate_house, generate_houses
 from hsgnav.scene.model import Scene, load_scene, scene_to_dict
 from tests.test_scene_generator import (
     Raster,
@@ -134,6 +134,10 @@ def test_families_differ_and_an_unknown_one_is_refused_by_name():
         generate_house(3, "h", family="castle")
     with pytest.raises(ValueError, match="castle"):
         generate_houses(1, 3, family="castle")
+    cramped = HouseSize(rooms=(11, 11), area_m2=(80.0, 80.0))
+    for family in OTHER_FAMILIES:
+        with pytest.raises(ValueError, match=f"{family} house .* give it more area"):
+            generate_house(3, "h", cramped, family)
 
 
 # --- the promises of every house --------------------------------------------------------

@@ -102,10 +102,13 @@ def _assign_by_area(rng: np.random.Generator, rects: list[Rect], types: list[str
 def _mix(rng: np.random.Generator, first: list[str], extra: dict[str, float], n: int
          ) -> list[str]:
     """``first``, then ``n - len(first)`` more drawn by weight (at most five bedrooms and
-    two of any other kind)."""
-    types = list(first)
+    two of any other kind, one more of each whenever all are used up)."""
+    types, more = list(first), 0
     while len(types) < n:
-        options = [t for t in extra if types.count(t) < 2 + (t == "bedroom") * 3]
+        options = [t for t in extra if types.count(t) < 2 + (t == "bedroom") * 3 + more]
+        if not options:
+            more += 1
+            continue
         weights = np.array([extra[t] for t in options])
         types.append(options[int(rng.choice(len(options), p=weights / weights.sum()))])
     return types[:n]
@@ -143,6 +146,14 @@ def _draw_rooms(rng: np.random.Generator, size: HouseSize, family: str) -> int:
     return int(rng.integers(max(size.rooms[0], least), size.rooms[1] + 1))
 
 
+def _no_layout(family: str, size: HouseSize) -> ValueError:
+    article = "an" if family[0] in "aeiou" else "a"
+    return ValueError(f"could not lay out {article} {family} house of "
+                      f"{size.rooms[0]}-{size.rooms[1]} "
+                      f"rooms in {size.area_m2[0]:g}-{size.area_m2[1]:g} m2; give it more area "
+                      "or fewer rooms")
+
+
 def _band_depths(rng: np.random.Generator, depth_m: tuple[float, float]) -> tuple[float, float]:
     return snap(float(rng.uniform(*depth_m))), snap(float(rng.uniform(*depth_m)))
 
@@ -159,7 +170,7 @@ def plan_wings_layout(rng: np.random.Generator, size: HouseSize = FAMILY_SIZES["
         layout = _try_wings(rng, n_rooms, size)
         if layout is not None:
             return layout
-    raise RuntimeError("could not lay out a wings house")  # pragma: no cover
+    raise _no_layout("wings", size)
 
 
 def _wing_room_types(rng: np.random.Generator, n_wings: int, n_band: int) -> list[list[str]]:
@@ -260,7 +271,7 @@ def plan_suites_layout(rng: np.random.Generator, size: HouseSize = FAMILY_SIZES[
         layout = _try_suites(rng, n_rooms, size)
         if layout is not None:
             return layout
-    raise RuntimeError("could not lay out a suites house")  # pragma: no cover
+    raise _no_layout("suites", size)
 
 
 def _split_off(rng: np.random.Generator, host: Rect, hall: Rect) -> tuple[Rect, Rect] | None:
@@ -341,7 +352,7 @@ def plan_open_plan_layout(rng: np.random.Generator,
         layout = _try_open_plan(rng, n_rooms, size)
         if layout is not None:
             return layout
-    raise RuntimeError("could not lay out an open-plan house")  # pragma: no cover
+    raise _no_layout("open-plan", size)
 
 
 def _zones(rng: np.random.Generator, area: Rect, n_zones: int) -> list[Rect] | None:
