@@ -134,6 +134,8 @@ def test_families_differ_and_an_unknown_one_is_refused_by_name():
         generate_house(3, "h", family="castle")
     with pytest.raises(ValueError, match="castle"):
         generate_houses(1, 3, family="castle")
+    with pytest.raises(ValueError, match="castle"):
+        generate_house(3, "h", HouseSize(), family="castle")
     cramped = HouseSize(rooms=(11, 11), area_m2=(80.0, 80.0))
     for family in OTHER_FAMILIES:
         with pytest.raises(ValueError, match=f"{family} house .* give it more area"):

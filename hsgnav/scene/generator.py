@@ -536,6 +536,7 @@ def generate_house(seed: int, house_id: str, size: HouseSize | None = None,
     """A furnished house of ``family`` (:data:`FAMILIES`), the same for the same seed,
     size and family on every machine; ``size`` defaults to :func:`family_size`. The
     hallway house draws exactly what it drew before families existed."""
+    _check_family(family)
     size = size or family_size(family)
     rng = np.random.default_rng(seed)
     if family == "hallway":
