@@ -84,10 +84,10 @@ class HouseStyle:
         return 1.0 - miss
 
 
-_PANTRY = (
+_PANTRY = (  # a store room behind the kitchen (the suites family); no catalogue rules
+    _r("cabinet", 0.9, required=True),
     _r("refrigerator", 0.5, mode="corner"),
     _r("bookshelf", 0.7, (1, 2)),
-    _r("cabinet", 0.7, (1, 2)),
     _r("trash_can", 0.4, mode="corner"),
     _r("laundry_basket", 0.2, mode="corner"),
 )
