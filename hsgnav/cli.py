@@ -72,6 +72,18 @@ def cmd_scenes_generate(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench_make(args: argparse.Namespace) -> int:
+    from hsgnav.bench import make_bench
+
+    manifest = make_bench(Path(args.out), quick=args.quick)
+    for name, info in manifest["sets"].items():
+        print(f"{name}: {info['episodes']} episodes in {info['houses']} houses "
+              f"({100 * info['share_d0_over_10m']:.0f} % with d0 > 10 m), "
+              f"{info['max_steps']} steps: {Path(args.out) / info['file']}")
+    print(f"wrote {Path(args.out) / 'bench.json'}; run each set from {args.out} as it says")
+    return 0
+
+
 def cmd_scenes_stats(args: argparse.Namespace) -> int:
     from hsgnav.episodes.generate import DEFAULT_CATEGORIES
     from hsgnav.errors import FormatError
@@ -434,6 +446,14 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--agents", nargs="+", default=["hsg", "fbe", "oracle"],
                       choices=sorted(DEMO_AGENTS))
     demo.set_defaults(func=cmd_demo)
+
+    bench = sub.add_parser("bench", help="the benchmark's houses and episodes").add_subparsers(
+        dest="bench_command", required=True)
+    make = bench.add_parser("make", help="write the benchmark from its fixed seeds")
+    make.add_argument("--out", required=True)
+    make.add_argument("--quick", action="store_true",
+                      help="only a 60-episode subset (3 houses a family, 5 episodes each)")
+    make.set_defaults(func=cmd_bench_make)
 
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(
         dest="scenes_command", required=True)

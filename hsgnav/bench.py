@@ -1,0 +1,121 @@
+"""The benchmark of issue 21 from fixed seeds: ``hsgnav bench make``.
+
+48 houses, 12 of each family (hallway, wings, suites, open-plan), contents of the mixed
+household styles with the default surprise; 10 ObjectNav episodes a house, at least half
+of them with d0 > 10 m where the house has such starts (500 steps); and for the wings a far
+set, 5 episodes a house with d0 >= 15 m (1000 steps). ``--quick`` writes the first 3
+houses of each family with their first 5 episodes: a 60-episode subset of the same files,
+for a look in minutes. Everything is a pure function of the seeds below, so the same
+command writes the same bytes on every machine (a test runs it twice).
+
+The files: ``scenes/*.scene.json``, ``episodes.json.gz`` (the main set), ``far.json.gz``
+(wings, not with --quick), and ``bench.json``, which says what each set is, how many
+steps it is run for, and the command that made it.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from hsgnav.episodes.generate import generate_episodes
+from hsgnav.episodes.model import Episode, save_episodes
+from hsgnav.metrics import LONG_EPISODE_D0_M
+from hsgnav.scene import styles
+from hsgnav.scene.generator import generate_houses
+from hsgnav.scene.model import Scene, save_scene
+
+BENCH_FORMAT = "hsgnav-bench/1"
+FAMILY_HOUSES = {"hallway": 12, "wings": 12, "suites": 12, "open-plan": 12}
+SCENE_SEED = 2100  # family k (in FAMILY_HOUSES order) draws its houses from SCENE_SEED + k
+EPISODE_SEED = 2200  # house i of family k: EPISODE_SEED + 1000 k + i (far: + 500)
+PER_HOUSE = 10
+LONG_FRACTION = 0.5  # of a house's episodes at least, with d0 > 10 m (where it has starts)
+MAX_STEPS = 500
+FAR_FAMILY = "wings"
+FAR_PER_HOUSE = 5
+FAR_MIN_D0_M = 15.0
+FAR_MAX_STEPS = 1000
+QUICK_HOUSES = 3  # per family
+QUICK_PER_HOUSE = 5
+DETECTOR = "realistic"
+
+
+@dataclass(frozen=True)
+class BenchSet:
+    name: str
+    file: str
+    max_steps: int
+    episodes: tuple[Episode, ...]
+
+    def describe(self) -> dict:
+        long = sum(e.info["geodesic_distance_m"] > LONG_EPISODE_D0_M for e in self.episodes)
+        return {"file": self.file, "max_steps": self.max_steps, "episodes": len(self.episodes),
+                "houses": len({e.scene_id for e in self.episodes}),
+                "share_d0_over_10m": round(long / max(len(self.episodes), 1), 3)}
+
+
+def bench_houses(quick: bool) -> list[Scene]:
+    """Every family's houses, ids ``{family}_NNNN`` (open-plan as ``open_plan``)."""
+    scenes = []
+    for k, (family, count) in enumerate(FAMILY_HOUSES.items()):
+        n = QUICK_HOUSES if quick else count  # house i does not depend on the count
+        scenes += generate_houses(n, SCENE_SEED + k, prefix=family.replace("-", "_"),
+                                  family=family, style=styles.MIXED,
+                                  surprise=styles.SURPRISE_DEFAULT)
+    return scenes
+
+
+def _index(scene: Scene) -> tuple[int, int]:
+    family = list(FAMILY_HOUSES).index(scene.family)
+    return family, int(scene.id.rsplit("_", 1)[1])
+
+
+def main_set(scenes: list[Scene], quick: bool) -> BenchSet:
+    episodes: list[Episode] = []
+    for scene in scenes:
+        k, i = _index(scene)
+        some = generate_episodes(scene, count=PER_HOUSE, seed=EPISODE_SEED + 1000 * k + i,
+                                 long_fraction_min=LONG_FRACTION)
+        episodes += some[:QUICK_PER_HOUSE] if quick else some
+    name = "quick" if quick else "main"
+    return BenchSet(name, "episodes.json.gz", MAX_STEPS, tuple(episodes))
+
+
+def far_set(scenes: list[Scene]) -> BenchSet:
+    episodes: list[Episode] = []
+    for scene in scenes:
+        if scene.family == FAR_FAMILY:
+            k, i = _index(scene)
+            episodes += generate_episodes(scene, count=FAR_PER_HOUSE,
+                                          seed=EPISODE_SEED + 1000 * k + 500 + i,
+                                          min_d0_m=FAR_MIN_D0_M)
+    return BenchSet("far", "far.json.gz", FAR_MAX_STEPS, tuple(episodes))
+
+
+def make_bench(out: Path, quick: bool = False) -> dict:
+    """Write the benchmark into ``out``; returns what ``bench.json`` says."""
+    scenes = bench_houses(quick)
+    sets = [main_set(scenes, quick)] + ([] if quick else [far_set(scenes)])
+    scenes_dir = out / "scenes"
+    scenes_dir.mkdir(parents=True, exist_ok=True)
+    for scene in scenes:
+        save_scene(scene, scenes_dir / f"{scene.id}.scene.json")
+    for bench_set in sets:
+        save_episodes(list(bench_set.episodes), out / bench_set.file)
+    manifest = {
+        "format": BENCH_FORMAT,
+        "made_by": "hsgnav bench make" + (" --quick" if quick else ""),
+        "families": {f: sum(s.family == f for s in scenes) for f in FAMILY_HOUSES},
+        "contents": {"style": styles.MIXED, "surprise": styles.SURPRISE_DEFAULT},
+        "seeds": {"scenes": SCENE_SEED, "episodes": EPISODE_SEED},
+        "detector": DETECTOR,
+        "sets": {s.name: s.describe() for s in sets},
+        "run": {s.name: f"hsgnav eval --episodes {s.file} --scenes scenes --detector "
+                        f"{DETECTOR} --max-steps {s.max_steps} --run hsg --run "
+                        "greedy-semantic --run fbe --run oracle --out runs/" + s.name
+                for s in sets},
+    }
+    (out / "bench.json").write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
+    return manifest
