@@ -3,13 +3,16 @@
 48 houses, 12 of each family (hallway, wings, suites, open-plan), contents of the mixed
 household styles with the default surprise; 10 ObjectNav episodes a house, at least half
 of them with d0 > 10 m where the house has such starts (500 steps); and for the wings a far
-set, 5 episodes a house with d0 >= 15 m (1000 steps). ``--quick`` writes the first 3
+set, 5 episodes a house with d0 >= 15 m (1000 steps); and the surprise curve: 10 hallway
+houses drawn at surprise 0, 0.15 and 0.3 (the same layouts and seeds, only the contents
+move), 10 episodes each (500 steps). ``--quick`` writes the first 3
 houses of each family with their first 5 episodes: a 60-episode subset of the same files,
 for a look in minutes. Everything is a pure function of the seeds below, so the same
 command writes the same bytes on every machine (a test runs it twice).
 
 The files: ``scenes/*.scene.json``, ``episodes.json.gz`` (the main set), ``far.json.gz``
-(wings, not with --quick), and ``bench.json``, which says what each set is, how many
+(wings), ``curve/surprise_P/`` (scenes and episodes of each level; neither with --quick),
+and ``bench.json``, which says what each set is, how many
 steps it is run for, and the command that made it.
 """
 
@@ -37,6 +40,10 @@ FAR_FAMILY = "wings"
 FAR_PER_HOUSE = 5
 FAR_MIN_D0_M = 15.0
 FAR_MAX_STEPS = 1000
+CURVE_FAMILY = "hallway"  # the surprise curve: one family, the same houses at each level
+CURVE_HOUSES = 10
+CURVE_SEED = 2150
+CURVE_SURPRISES = (0.0, 0.15, 0.3)
 QUICK_HOUSES = 3  # per family
 QUICK_PER_HOUSE = 5
 DETECTOR = "realistic"
@@ -94,16 +101,39 @@ def far_set(scenes: list[Scene]) -> BenchSet:
     return BenchSet("far", "far.json.gz", FAR_MAX_STEPS, tuple(episodes))
 
 
-def make_bench(out: Path, quick: bool = False) -> dict:
-    """Write the benchmark into ``out``; returns what ``bench.json`` says."""
-    scenes = bench_houses(quick)
-    sets = [main_set(scenes, quick)] + ([] if quick else [far_set(scenes)])
-    scenes_dir = out / "scenes"
+def curve_sets(out: Path) -> list[tuple[BenchSet, list[Scene]]]:
+    """The surprise curve: the same hallway houses at each level, with their episodes."""
+    made = []
+    for p in CURVE_SURPRISES:
+        scenes = generate_houses(CURVE_HOUSES, CURVE_SEED, prefix="curve",
+                                 family=CURVE_FAMILY, style=styles.MIXED, surprise=p)
+        episodes: list[Episode] = []
+        for i, scene in enumerate(scenes):
+            episodes += generate_episodes(scene, count=PER_HOUSE, seed=CURVE_SEED + i,
+                                          long_fraction_min=LONG_FRACTION)
+        name = f"surprise_{p:.2f}"
+        made.append((BenchSet(name, f"curve/{name}/episodes.json.gz", MAX_STEPS,
+                              tuple(episodes)), scenes))
+    return made
+
+
+def _write(out: Path, bench_set: BenchSet, scenes: list[Scene]) -> None:
+    scenes_dir = (out / bench_set.file).parent / "scenes"
     scenes_dir.mkdir(parents=True, exist_ok=True)
     for scene in scenes:
         save_scene(scene, scenes_dir / f"{scene.id}.scene.json")
-    for bench_set in sets:
-        save_episodes(list(bench_set.episodes), out / bench_set.file)
+    save_episodes(list(bench_set.episodes), out / bench_set.file)
+
+
+def make_bench(out: Path, quick: bool = False) -> dict:
+    """Write the benchmark into ``out``; returns what ``bench.json`` says."""
+    scenes = bench_houses(quick)
+    made = [(main_set(scenes, quick), scenes)]
+    if not quick:
+        made += [(far_set(scenes), [])] + curve_sets(out)  # far: the main set's houses
+    for bench_set, set_scenes in made:
+        _write(out, bench_set, set_scenes)
+    sets = [bench_set for bench_set, _ in made]
     manifest = {
         "format": BENCH_FORMAT,
         "made_by": "hsgnav bench make" + (" --quick" if quick else ""),
@@ -112,9 +142,12 @@ def make_bench(out: Path, quick: bool = False) -> dict:
         "seeds": {"scenes": SCENE_SEED, "episodes": EPISODE_SEED},
         "detector": DETECTOR,
         "sets": {s.name: s.describe() for s in sets},
-        "run": {s.name: f"hsgnav eval --episodes {s.file} --scenes scenes --detector "
-                        f"{DETECTOR} --max-steps {s.max_steps} --run hsg --run "
-                        "greedy-semantic --run fbe --run oracle --out runs/" + s.name
+        "curve": {"family": CURVE_FAMILY, "houses": CURVE_HOUSES,
+                  "surprise": list(CURVE_SURPRISES)},
+        "run": {s.name: f"hsgnav eval --episodes {s.file} --scenes "
+                        f"{Path(s.file).parent / 'scenes'} --detector {DETECTOR} "
+                        f"--max-steps {s.max_steps} --run hsg --run greedy-semantic --run fbe "
+                        "--run oracle --out runs/" + s.name
                 for s in sets},
     }
     (out / "bench.json").write_text(json.dumps(manifest, indent=1) + "\n", encoding="utf-8")
