@@ -21,6 +21,7 @@ import cv2
 import numpy as np
 
 from hsgnav.geometry import PinholeCamera
+from services.mapper.labels import CLASSES
 
 
 @dataclass(frozen=True)
@@ -82,15 +83,9 @@ CONFUSION_GROUPS: dict[str, tuple[str, ...]] = {
     "bed_like": ("bed", "sofa"),
 }
 
-# The detector's text prompt: the open-vocabulary class list (false positives draw from it).
-VOCABULARY: tuple[str, ...] = (
-    "chair", "armchair", "sofa", "stool", "bench", "bed", "dining_table", "coffee_table",
-    "side_table", "desk", "kitchen_island", "counter", "cabinet", "wardrobe", "dresser",
-    "nightstand", "tv_stand", "bookshelf", "shoe_rack", "coat_rack", "refrigerator", "oven",
-    "microwave", "dishwasher", "washing_machine", "dryer", "laundry_basket", "trash_can",
-    "sink", "toilet", "bathtub", "shower", "towel_rack", "mirror", "tv_monitor", "piano",
-    "fireplace", "lamp", "plant", "clock", "picture",
-)
+# The detector's text prompt (noisy, perfect): the mapper's class names (false positives
+# draw from it); the realistic profile prompts with a larger open list (labels.py).
+VOCABULARY: tuple[str, ...] = CLASSES
 
 
 def confusable_labels(label: str, groups: dict[str, tuple[str, ...]]) -> tuple[str, ...]:
@@ -184,14 +179,9 @@ class SimulatedDetector:
         self._rng = np.random.default_rng(seed)
 
     def detect(self, frame: DetectorInput) -> list[Detection]:
-        ids = frame.instance_id.ravel()
-        areas = np.bincount(ids, minlength=1) if ids.size else np.zeros(1, np.int64)
         detections = []
-        for inst in np.flatnonzero(areas[1:] >= max(1, self.min_pixels)) + 1:
-            category = frame.instance_categories.get(int(inst))
-            if category is None:  # the sensor did not name it: nothing to report
-                continue
-            det = self._detect_instance(frame, int(inst), category, int(areas[inst]))
+        for inst, category, area_px in visible_instances(frame, self.min_pixels):
+            det = self._detect_instance(frame, inst, category, area_px)
             if det is not None:
                 detections.append(det)
         detections += self._false_positives(frame)
@@ -251,6 +241,17 @@ class SimulatedDetector:
             if mask.sum() >= max(1, self.min_pixels):
                 out.append(Detection(mask, label, score, 0))
         return out
+
+
+def visible_instances(frame: DetectorInput, min_pixels: int):
+    """(instance id, true category, pixels) of each instance the sensor names in the frame
+    with at least ``min_pixels`` pixels, in id order: what a simulated detector may report."""
+    ids = frame.instance_id.ravel()
+    areas = np.bincount(ids, minlength=1) if ids.size else np.zeros(1, np.int64)
+    for inst in np.flatnonzero(areas[1:] >= max(1, min_pixels)) + 1:
+        category = frame.instance_categories.get(int(inst))
+        if category is not None:  # the sensor did not name it: nothing to report
+            yield int(inst), category, int(areas[inst])
 
 
 def _erode(mask: np.ndarray, radius_px: int) -> np.ndarray:

@@ -50,6 +50,7 @@ from services.mapper.detector import (
     NoiseProfile,
     _erode,
     confusable_labels,
+    visible_instances,
 )
 from services.mapper.labels import PROMPT_VOCABULARY, class_name, phrases_of
 
@@ -209,14 +210,9 @@ class RealisticDetector:
         self._rng = np.random.default_rng(seed)
 
     def detect(self, frame: DetectorInput) -> list[Detection]:
-        ids = frame.instance_id.ravel()
-        areas = np.bincount(ids, minlength=1) if ids.size else np.zeros(1, np.int64)
         detections = []
-        for inst in np.flatnonzero(areas[1:] >= max(1, self.min_pixels)) + 1:
-            category = frame.instance_categories.get(int(inst))
-            if category is None:
-                continue
-            det = self._detect_instance(frame, int(inst), category, int(areas[inst]))
+        for inst, category, area_px in visible_instances(frame, self.min_pixels):
+            det = self._detect_instance(frame, inst, category, area_px)
             if det is not None:
                 detections.append(det)
         return detections + self._false_positives(frame)
