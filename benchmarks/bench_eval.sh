@@ -32,7 +32,7 @@ hsgnav=.venv/bin/hsgnav
 big="$(dirname "$out")/big500"
 big_scenes() {  # the bigger houses of "big" and "far", generated once
   [ -d "$big/scenes" ] || $hsgnav scenes generate --count 12 --seed 500 --rooms 12-20 \
-      --area-m2 200-400 --out "$big/scenes"
+      --area-m2 200-400 --style classic --surprise 0 --out "$big/scenes"
 }
 far15_episodes() {  # the 60 far episodes of "far", which "far30" extends
   [ -f "$big/far15.json.gz" ] || $hsgnav episodes generate --scenes "$big/scenes" \
@@ -76,7 +76,7 @@ if [[ $what == far30 ]]; then
   exit 0
 fi
 episodes="$out/objectnav240.json.gz"
-[ -d "$out/scenes" ] || $hsgnav scenes generate --count 24 --seed 200 --out "$out/scenes"
+[ -d "$out/scenes" ] || $hsgnav scenes generate --count 24 --seed 200 --style classic --surprise 0 --out "$out/scenes"
 [ -f "$episodes" ] || $hsgnav episodes generate --scenes "$out/scenes" --per-scene 10 \
     --seed 200 --out "$episodes"
 common=(--episodes "$episodes" --scenes "$out/scenes" --workers "$workers" --no-progress)

@@ -8,7 +8,7 @@ cd "$(dirname "$0")/.."
 out="${1:-runs/bench}"
 export HSGNAV_SIM__WIDTH_PX="${2:-640}" HSGNAV_SIM__HEIGHT_PX="${3:-480}"
 hsgnav=.venv/bin/hsgnav
-[ -d "$out/scenes" ] || $hsgnav scenes generate --count 10 --seed 100 --out "$out/scenes"
+[ -d "$out/scenes" ] || $hsgnav scenes generate --count 10 --seed 100 --style classic --surprise 0 --out "$out/scenes"
 [ -f "$out/objectnav50.json.gz" ] || $hsgnav episodes generate --scenes "$out/scenes" \
     --per-scene 5 --seed 100 --out "$out/objectnav50.json.gz"
 for run in "fbe perfect" "fbe noisy" "oracle noisy"; do
