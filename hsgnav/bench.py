@@ -80,8 +80,11 @@ def _index(scene: Scene) -> tuple[int, int]:
 
 
 def main_set(scenes: list[Scene], quick: bool) -> BenchSet:
+    """Houses in round-robin order of the families (hallway_0000, wings_0000, suites_0000,
+    open_plan_0000, hallway_0001, ...), so that any prefix (``hsgnav eval --limit N``, a
+    set run in slices across sessions with --resume) holds every family alike."""
     episodes: list[Episode] = []
-    for scene in scenes:
+    for scene in sorted(scenes, key=lambda s: _index(s)[::-1]):
         k, i = _index(scene)
         some = generate_episodes(scene, count=PER_HOUSE, seed=EPISODE_SEED + 1000 * k + i,
                                  long_fraction_min=LONG_FRACTION)

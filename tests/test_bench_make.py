@@ -30,5 +30,7 @@ def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, 
     assert families == set(bench.FAMILY_HOUSES)
     assert all(e.info["family"] == scenes[f"{e.scene_id}.scene.json"].family
                for e in episodes)
+    first_houses = list(dict.fromkeys(e.scene_id for e in episodes))[:4]
+    assert {scenes[f"{h}.scene.json"].family for h in first_houses} == families  # any prefix
     long = sum(e.info["geodesic_distance_m"] > 10.0 for e in episodes)
     assert long / len(episodes) >= 0.4
