@@ -197,23 +197,52 @@ STYLES: dict[str, HouseStyle] = {s.name: s for s in (
 
 BENCHMARK_STYLES = tuple(name for name, s in STYLES.items() if s.weight > 0)
 
-# How a category stands when it turns up where it does not belong; only these are moved.
-SURPRISE_MODE: dict[str, str] = {
-    "bed": "wall", "sofa": "wall", "toilet": "corner", "tv_monitor": "hung",
-    "plant": "corner", "chair": "wall", "armchair": "corner", "desk": "wall",
-    "bookshelf": "wall", "refrigerator": "corner", "washing_machine": "wall",
-    "lamp": "corner", "cabinet": "wall", "dresser": "wall", "trash_can": "corner",
-    "laundry_basket": "corner", "stool": "wall", "bench": "wall", "picture": "hung",
-    "clock": "hung", "mirror": "hung", "piano": "wall", "dining_table": "center",
-    "coffee_table": "center", "side_table": "corner", "nightstand": "corner",
-    "wardrobe": "wall", "shoe_rack": "wall", "coat_rack": "corner",
+# How a category stands when it turns up where it does not belong, and the room types where
+# a real home has it now and then (a bed in the study, a tv in the kitchen, a plant on the
+# landing, a toilet in the utility room): surprise sends an object only there, and only
+# where its style does not expect it. Only these categories are moved.
+_ANY = ("living_room", "kitchen", "dining_room", "bedroom", "bathroom", "office", "hallway",
+        "laundry", "pantry")
+_DRY = ("living_room", "kitchen", "dining_room", "bedroom", "office", "hallway")
+_LIVING = ("living_room", "dining_room", "bedroom", "office")
+SURPRISE: dict[str, tuple[str, tuple[str, ...]]] = {
+    "bed": ("wall", ("living_room", "office", "dining_room")),
+    "sofa": ("wall", ("bedroom", "office", "kitchen", "dining_room", "hallway")),
+    "toilet": ("corner", ("laundry",)),
+    "tv_monitor": ("hung", ("kitchen", "bedroom", "office", "dining_room")),
+    "plant": ("corner", _ANY),
+    "chair": ("wall", _ANY),
+    "armchair": ("corner", ("bedroom", "office", "hallway", "dining_room", "kitchen")),
+    "desk": ("wall", ("bedroom", "living_room", "dining_room", "hallway")),
+    "bookshelf": ("wall", _DRY),
+    "refrigerator": ("corner", ("hallway", "dining_room", "laundry", "pantry", "office")),
+    "washing_machine": ("wall", ("bathroom", "kitchen", "pantry")),
+    "lamp": ("corner", _DRY),
+    "cabinet": ("wall", _ANY),
+    "dresser": ("wall", ("hallway", "living_room", "office")),
+    "trash_can": ("corner", _ANY),
+    "laundry_basket": ("corner", _ANY),
+    "stool": ("wall", _ANY),
+    "bench": ("wall", _DRY),
+    "picture": ("hung", _ANY),
+    "clock": ("hung", _ANY),
+    "mirror": ("hung", _ANY),
+    "piano": ("wall", ("dining_room", "office", "hallway")),
+    "dining_table": ("center", ("living_room", "kitchen", "office")),
+    "coffee_table": ("center", ("bedroom", "office", "dining_room")),
+    "side_table": ("corner", _DRY),
+    "nightstand": ("corner", ("living_room", "office")),
+    "wardrobe": ("wall", ("hallway", "office", "living_room")),
+    "shoe_rack": ("wall", ("bedroom", "living_room", "kitchen")),
+    "coat_rack": ("corner", ("bedroom", "living_room", "kitchen", "office")),
 }
+SURPRISE_MODE: dict[str, str] = {c: mode for c, (mode, _) in SURPRISE.items()}
 
-
-# What a household leaves lying about anywhere (not the bed, the bath or the fridge).
-CLUTTER_MODE: dict[str, str] = {c: m for c, m in SURPRISE_MODE.items() if c not in {
-    "bed", "sofa", "toilet", "refrigerator", "washing_machine", "piano", "dining_table",
-    "wardrobe", "desk", "dresser", "coffee_table", "nightstand"}}
+# What a household leaves lying about anywhere: small, portable things (not the bed, the
+# screen, the bath or the fridge).
+CLUTTER_MODE: dict[str, str] = {c: SURPRISE_MODE[c] for c in (
+    "plant", "chair", "stool", "lamp", "trash_can", "laundry_basket", "picture", "clock",
+    "mirror", "side_table", "cabinet", "bookshelf", "armchair", "bench")}
 
 
 def pick_style(name: str, rng: np.random.Generator) -> HouseStyle:
@@ -268,13 +297,13 @@ def plan_surprises(style: HouseStyle, types: tuple[str, ...], rules: list[tuple[
                    ) -> tuple[list[tuple[Rule, ...]], list[list[tuple[int, Rule]]]]:
     """Move a ``surprise`` share of the movable objects to rooms where they are atypical.
 
-    Each rule of a movable category (:data:`SURPRISE_MODE`) is, with probability
-    ``surprise``, moved once: one of its instances goes to a random room of the house whose
-    type the style gives that category with less than :data:`ATYPICAL_P` (a bed in the study,
-    a toilet in the laundry, a tv in the kitchen), standing as ``SURPRISE_MODE`` says; the
-    rest of its instances stay. Returns each room's remaining rules and, per destination
-    room, the moved rules with their home room (where the furnisher puts an object back
-    when it does not fit in its destination).
+    Each rule of a movable category (:data:`SURPRISE`) is, with probability ``surprise``,
+    moved once: one of its instances goes to a random room of the house whose type is one
+    where a home has that category now and then, and which the style gives it with less
+    than :data:`ATYPICAL_P` (a bed in the study, a toilet in the laundry, a tv in the
+    kitchen), standing as ``SURPRISE`` says; the rest of its instances stay. Returns each
+    room's remaining rules and, per destination room, the moved rules with their home room
+    (where the furnisher puts an object back when it does not fit in its destination).
     """
     if not 0.0 <= surprise <= 1.0:
         raise ValueError(f"surprise must be in [0, 1], got {surprise}")
@@ -288,7 +317,8 @@ def plan_surprises(style: HouseStyle, types: tuple[str, ...], rules: list[tuple[
             if mode is None or rng.random() >= surprise:
                 continue
             dests = [j for j, t in enumerate(types)
-                     if j != home and style.presence(t, rule.category) < ATYPICAL_P]
+                     if j != home and t in SURPRISE[rule.category][1]
+                     and style.presence(t, rule.category) < ATYPICAL_P]
             if not dests:
                 continue
             dest = dests[int(rng.integers(len(dests)))]
