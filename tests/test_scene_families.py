@@ -20,9 +20,8 @@ from hsgnav.scene.styles import SURPRISE_DEFAULT
 from tests.test_scene_generator import (
     Raster,
     assert_every_room_is_reachable,
+    assert_gap_clear,
     doorway_gaps,
-    footprint,
-    overlap_area_m2,
     shoelace_m2,
     wall_slab,
 )
@@ -178,20 +177,7 @@ def _outside_labels(raster: Raster, scene: Scene) -> np.ndarray:
 
 def _assert_doorways_clear(scene: Scene) -> None:
     for axis, coord, lo, hi in doorway_gaps(scene):
-        _assert_clear(scene, axis, coord, lo, hi)
-
-
-def _assert_clear(scene: Scene, axis: str, coord: float, lo: float, hi: float,
-                  clear_m: float = 0.7) -> None:
-    """No object within ``clear_m`` of the gap [lo, hi] on either side."""
-    if axis == "x":
-        zone = np.array([[lo, coord - clear_m], [hi, coord - clear_m],
-                         [hi, coord + clear_m], [lo, coord + clear_m]])
-    else:
-        zone = np.array([[coord - clear_m, lo], [coord + clear_m, lo],
-                         [coord + clear_m, hi], [coord - clear_m, hi]])
-    for obj in scene.objects:
-        assert overlap_area_m2(zone, footprint(obj)) < 1e-6, (scene.id, obj.id)
+        assert_gap_clear(scene, axis, coord, lo, hi)
 
 
 # --- wings -----------------------------------------------------------------------------
@@ -263,7 +249,7 @@ def test_open_plan_holds_zones_with_no_wall_between_them(seed, houses):
     assert len(zone_types) >= 3 and {"living_room", "kitchen", "dining_room"} <= zone_types
     for pair in open_pairs:  # a walkway stays clear along every open edge
         axis, line, lo, hi = _shared_edge(*(_bounds(scene, r) for r in sorted(pair)))
-        _assert_clear(scene, axis, line, lo, hi)
+        assert_gap_clear(scene, axis, line, lo, hi)
     held = Counter(o.room for o in scene.objects)
     assert all(held[r] >= 3 for r in big), held  # every zone still gets furnished
 

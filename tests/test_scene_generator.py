@@ -182,17 +182,22 @@ def test_outer_walls_are_closed(houses):
 
 
 def test_nothing_stands_in_front_of_a_doorway(houses):
-    clear_m = 0.7
     for scene in houses:
         for axis, coord, lo, hi in doorway_gaps(scene):
-            if axis == "x":
-                zone = np.array([[lo, coord - clear_m], [hi, coord - clear_m],
-                                 [hi, coord + clear_m], [lo, coord + clear_m]])
-            else:
-                zone = np.array([[coord - clear_m, lo], [coord + clear_m, lo],
-                                 [coord + clear_m, hi], [coord - clear_m, hi]])
-            for obj in scene.objects:
-                assert overlap_area_m2(zone, footprint(obj)) < 1e-6, (scene.id, obj.id)
+            assert_gap_clear(scene, axis, coord, lo, hi)
+
+
+def assert_gap_clear(scene: Scene, axis: str, coord: float, lo: float, hi: float,
+                     clear_m: float = 0.7) -> None:
+    """No object within ``clear_m`` of the gap [lo, hi] on either side."""
+    if axis == "x":
+        zone = np.array([[lo, coord - clear_m], [hi, coord - clear_m],
+                         [hi, coord + clear_m], [lo, coord + clear_m]])
+    else:
+        zone = np.array([[coord - clear_m, lo], [coord + clear_m, lo],
+                         [coord + clear_m, hi], [coord - clear_m, hi]])
+    for obj in scene.objects:
+        assert overlap_area_m2(zone, footprint(obj)) < 1e-6, (scene.id, obj.id)
 
 
 # --- objects ---------------------------------------------------------------------------

@@ -146,6 +146,17 @@ def _draw_rooms(rng: np.random.Generator, size: HouseSize, family: str) -> int:
     return int(rng.integers(max(size.rooms[0], least), size.rooms[1] + 1))
 
 
+def _first_layout(family: str, attempt, rng: np.random.Generator, size: HouseSize) -> Layout:
+    """Draw the room count, then ``attempt(rng, n_rooms, size)`` until one gives a layout
+    (at most :data:`_TRIES` times)."""
+    n_rooms = _draw_rooms(rng, size, family)
+    for _ in range(_TRIES):
+        layout = attempt(rng, n_rooms, size)
+        if layout is not None:
+            return layout
+    raise _no_layout(family, size)
+
+
 def _no_layout(family: str, size: HouseSize) -> ValueError:
     article = "an" if family[0] in "aeiou" else "a"
     return ValueError(f"could not lay out {article} {family} house of "
@@ -165,12 +176,7 @@ def plan_wings_layout(rng: np.random.Generator, size: HouseSize = FAMILY_SIZES["
     """Two or three wings in a row, joined end to end by connector corridors of
     :data:`CONNECTOR_LENGTH_M`. The day wing holds the living room, kitchen, dining room
     and a bathroom; each sleeping wing holds bedrooms and its own bathroom."""
-    n_rooms = _draw_rooms(rng, size, "wings")
-    for _ in range(_TRIES):
-        layout = _try_wings(rng, n_rooms, size)
-        if layout is not None:
-            return layout
-    raise _no_layout("wings", size)
+    return _first_layout("wings", _try_wings, rng, size)
 
 
 def _wing_room_types(rng: np.random.Generator, n_wings: int, n_band: int) -> list[list[str]]:
@@ -266,12 +272,7 @@ def plan_suites_layout(rng: np.random.Generator, size: HouseSize = FAMILY_SIZES[
     """A hall with rooms on both sides, where some rooms open only onto another room
     (:data:`SUITES`: host type -> the type behind it): at least one en-suite bathroom,
     a study behind the living room and a pantry behind the kitchen."""
-    n_rooms = _draw_rooms(rng, size, "suites")
-    for _ in range(_TRIES):
-        layout = _try_suites(rng, n_rooms, size)
-        if layout is not None:
-            return layout
-    raise _no_layout("suites", size)
+    return _first_layout("suites", _try_suites, rng, size)
 
 
 def _split_off(rng: np.random.Generator, host: Rect, hall: Rect) -> tuple[Rect, Rect] | None:
@@ -347,12 +348,7 @@ def plan_open_plan_layout(rng: np.random.Generator,
     """One open area of three or four zones (living room, kitchen, dining room, a study
     corner) with open edges between neighbouring zones, and a hall of private rooms
     (bedrooms, a bathroom) off it."""
-    n_rooms = _draw_rooms(rng, size, "open-plan")
-    for _ in range(_TRIES):
-        layout = _try_open_plan(rng, n_rooms, size)
-        if layout is not None:
-            return layout
-    raise _no_layout("open-plan", size)
+    return _first_layout("open-plan", _try_open_plan, rng, size)
 
 
 def _zones(rng: np.random.Generator, area: Rect, n_zones: int) -> list[Rect] | None:
