@@ -90,24 +90,21 @@ def test_surprise_sends_targets_to_rooms_where_they_are_atypical():
     assert total >= sum(1 for s in plain for o in s.objects if o.category in ("bed", "toilet")) - 2
 
 
-@pytest.mark.parametrize("style, surprise, says", [
-    ("nordic", 0.2, "unknown house style 'nordic'"),
-    ("mixed", 1.5, "surprise must be in [0, 1]"),
-])
-def test_a_bad_style_or_surprise_is_refused_by_name(tmp_path, capsys, style, surprise, says):
+def test_an_unknown_style_is_refused_by_name(tmp_path, capsys):
+    with pytest.raises(SystemExit):  # argparse refuses a style outside its choices
+        cli.main(["scenes", "generate", "--count", "1", "--seed", "1", "--out",
+                  str(tmp_path), "--style", "nordic"])
+    assert "nordic" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="unknown house style 'nordic'"):
+        styles.pick_style("nordic", None)
+    assert not list(tmp_path.glob("*.scene.json"))
+
+
+def test_a_surprise_outside_0_1_is_refused_by_name(tmp_path, capsys):
     code = cli.main(["scenes", "generate", "--count", "1", "--seed", "1", "--out",
-                     str(tmp_path), "--style", style, "--surprise", str(surprise)]) \
-        if style in styles.STYLES or style == "mixed" else None
-    if code is None:  # argparse refuses a style outside its choices before we see it
-        with pytest.raises(SystemExit):
-            cli.main(["scenes", "generate", "--count", "1", "--seed", "1", "--out",
-                      str(tmp_path), "--style", style])
-        assert "nordic" in capsys.readouterr().err
-        with pytest.raises(ValueError, match=says):
-            styles.pick_style(style, None)
-        return
+                     str(tmp_path), "--style", "mixed", "--surprise", "1.5"])
     assert code == 2
-    assert says in capsys.readouterr().err
+    assert "surprise must be in [0, 1]" in capsys.readouterr().err
     assert not list(tmp_path.glob("*.scene.json"))
 
 
