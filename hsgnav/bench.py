@@ -7,8 +7,11 @@ set, 5 episodes a house with d0 >= 15 m (1000 steps); and the surprise curve: 10
 houses drawn at surprise 0, 0.15 and 0.3 (the same layouts and seeds, only the contents
 move), 10 episodes each (500 steps). ``--quick`` writes the first 3
 houses of each family with their first 5 episodes: a 60-episode subset of the same files,
-for a look in minutes. Everything is a pure function of the seeds below, so the same
-command writes the same bytes on every machine (a test runs it twice).
+for a look in minutes. ``--dev`` writes a set of the quick set's shape (3 houses a family,
+5 episodes each) from other seeds, with house ids ``dev_{family}_NNNN``: the set to tune
+on, so that nothing is tuned on the episodes it is reported on. Everything is a pure
+function of the seeds below, so the same command writes the same bytes on every machine (a
+test runs it twice).
 
 The files: ``scenes/*.scene.json``, ``episodes.json.gz`` (the main set), ``far.json.gz``
 (wings), ``curve/surprise_P/`` (scenes and episodes of each level; neither with --quick),
@@ -44,7 +47,9 @@ CURVE_FAMILY = "hallway"  # the surprise curve: one family, the same houses at e
 CURVE_HOUSES = 10
 CURVE_SEED = 2150
 CURVE_SURPRISES = (0.0, 0.15, 0.3)
-QUICK_HOUSES = 3  # per family
+DEV_SCENE_SEED = 2900  # the tuning set (--dev): family k from DEV_SCENE_SEED + k ...
+DEV_EPISODE_SEED = 9200  # ... house i of family k: DEV_EPISODE_SEED + 1000 k + i
+QUICK_HOUSES = 3  # per family (--quick and --dev)
 QUICK_PER_HOUSE = 5
 DETECTOR = "realistic"
 
@@ -63,13 +68,15 @@ class BenchSet:
                 "share_d0_over_10m": round(long / max(len(self.episodes), 1), 3)}
 
 
-def bench_houses(quick: bool) -> list[Scene]:
-    """Every family's houses, ids ``{family}_NNNN`` (open-plan as ``open_plan``)."""
+def bench_houses(quick: bool, dev: bool = False) -> list[Scene]:
+    """Every family's houses, ids ``{family}_NNNN`` (open-plan as ``open_plan``); with
+    ``dev``, the tuning set's, ``dev_{family}_NNNN`` from their own seeds."""
     scenes = []
     for k, (family, count) in enumerate(FAMILY_HOUSES.items()):
-        n = QUICK_HOUSES if quick else count  # house i does not depend on the count
-        scenes += generate_houses(n, SCENE_SEED + k, prefix=family.replace("-", "_"),
-                                  family=family, style=styles.MIXED,
+        n = QUICK_HOUSES if quick or dev else count  # house i does not depend on the count
+        prefix = ("dev_" if dev else "") + family.replace("-", "_")
+        scenes += generate_houses(n, (DEV_SCENE_SEED if dev else SCENE_SEED) + k,
+                                  prefix=prefix, family=family, style=styles.MIXED,
                                   surprise=styles.SURPRISE_DEFAULT)
     return scenes
 
@@ -79,17 +86,18 @@ def _index(scene: Scene) -> tuple[int, int]:
     return family, int(scene.id.rsplit("_", 1)[1])
 
 
-def main_set(scenes: list[Scene], quick: bool) -> BenchSet:
+def main_set(scenes: list[Scene], quick: bool, dev: bool = False) -> BenchSet:
     """Houses in round-robin order of the families (hallway_0000, wings_0000, suites_0000,
     open_plan_0000, hallway_0001, ...), so that any prefix (``hsgnav eval --limit N``, a
     set run in slices across sessions with --resume) holds every family alike."""
     episodes: list[Episode] = []
     for scene in sorted(scenes, key=lambda s: _index(s)[::-1]):
         k, i = _index(scene)
-        some = generate_episodes(scene, count=PER_HOUSE, seed=EPISODE_SEED + 1000 * k + i,
+        seed = (DEV_EPISODE_SEED if dev else EPISODE_SEED) + 1000 * k + i
+        some = generate_episodes(scene, count=PER_HOUSE, seed=seed,
                                  long_fraction_min=LONG_FRACTION)
-        episodes += some[:QUICK_PER_HOUSE] if quick else some
-    name = "quick" if quick else "main"
+        episodes += some[:QUICK_PER_HOUSE] if quick or dev else some
+    name = "dev" if dev else "quick" if quick else "main"
     return BenchSet(name, "episodes.json.gz", MAX_STEPS, tuple(episodes))
 
 
@@ -128,21 +136,25 @@ def _write(out: Path, bench_set: BenchSet, scenes: list[Scene]) -> None:
     save_episodes(list(bench_set.episodes), out / bench_set.file)
 
 
-def make_bench(out: Path, quick: bool = False) -> dict:
-    """Write the benchmark into ``out``; returns what ``bench.json`` says."""
-    scenes = bench_houses(quick)
-    made = [(main_set(scenes, quick), scenes)]
-    if not quick:
+def make_bench(out: Path, quick: bool = False, dev: bool = False) -> dict:
+    """Write the benchmark (``quick``: its subset; ``dev``: the tuning set) into ``out``;
+    returns what ``bench.json`` says."""
+    if quick and dev:
+        raise ValueError("quick and dev: one or the other")
+    scenes = bench_houses(quick, dev)
+    made = [(main_set(scenes, quick, dev), scenes)]
+    if not quick and not dev:
         made += [(far_set(scenes), [])] + curve_sets(out)  # far: the main set's houses
     for bench_set, set_scenes in made:
         _write(out, bench_set, set_scenes)
     sets = [bench_set for bench_set, _ in made]
     manifest = {
         "format": BENCH_FORMAT,
-        "made_by": "hsgnav bench make" + (" --quick" if quick else ""),
+        "made_by": "hsgnav bench make" + (" --quick" if quick else " --dev" if dev else ""),
         "families": {f: sum(s.family == f for s in scenes) for f in FAMILY_HOUSES},
         "contents": {"style": styles.MIXED, "surprise": styles.SURPRISE_DEFAULT},
-        "seeds": {"scenes": SCENE_SEED, "episodes": EPISODE_SEED},
+        "seeds": ({"scenes": DEV_SCENE_SEED, "episodes": DEV_EPISODE_SEED} if dev else
+                  {"scenes": SCENE_SEED, "episodes": EPISODE_SEED}),
         "detector": DETECTOR,
         "sets": {s.name: s.describe() for s in sets},
         "curve": {"family": CURVE_FAMILY, "houses": CURVE_HOUSES,

@@ -75,7 +75,7 @@ def cmd_scenes_generate(args: argparse.Namespace) -> int:
 def cmd_bench_make(args: argparse.Namespace) -> int:
     from hsgnav.bench import make_bench
 
-    manifest = make_bench(Path(args.out), quick=args.quick)
+    manifest = make_bench(Path(args.out), quick=args.quick, dev=args.dev)
     for name, info in manifest["sets"].items():
         print(f"{name}: {info['episodes']} episodes in {info['houses']} houses "
               f"({100 * info['share_d0_over_10m']:.0f} % with d0 > 10 m), "
@@ -446,8 +446,11 @@ def build_parser() -> argparse.ArgumentParser:
         dest="bench_command", required=True)
     make = bench.add_parser("make", help="write the benchmark from its fixed seeds")
     make.add_argument("--out", required=True)
-    make.add_argument("--quick", action="store_true",
+    which = make.add_mutually_exclusive_group()
+    which.add_argument("--quick", action="store_true",
                       help="only a 60-episode subset (3 houses a family, 5 episodes each)")
+    which.add_argument("--dev", action="store_true",
+                      help="the tuning set: the quick set's shape from other seeds and houses")
     make.set_defaults(func=cmd_bench_make)
 
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(

@@ -11,7 +11,8 @@ from hsgnav.contracts import messages as m
 from hsgnav.nav.occupancy import FREE, OCCUPIED
 from services.planner.agent import Task
 from services.planner.fbe import Nearest
-from services.planner.follower import FollowerSettings, FrontierFollower, field_at
+from hsgnav.nav.motion import Pose2D
+from services.planner.follower import FollowerSettings, FrontierFollower, backtrack, field_at
 from services.planner.map_state import MapState
 from tests.test_hsg_service import two_rooms, update
 
@@ -96,7 +97,8 @@ def test_a_frontier_judged_unreachable_gets_another_chance_beside_unreachable_on
         return state
 
     agent = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, retry_every_steps=50,
-                                             squeeze_radius_m=0.0))   # the retry alone
+                                             squeeze_radius_m=0.0,    # the retry alone
+                                             look_from_m=0.0))
     assert agent.act(at(20, rooms)).reason == "explore"     # towards the east frontier
     assert agent.act(at(21, closed)).reason == "wait"       # neither can be reached now
     assert agent.m.unreachable == {1, 2}
@@ -230,16 +232,82 @@ def test_the_progress_watchdog_gives_up_a_frontier_the_agent_gets_no_closer_to()
     agent.m.last_retry_step = 20                         # no retry due for 50 steps
     reasons = [agent.act(state).reason for _ in range(7)]
     assert reasons[:5] == ["explore"] * 5 and 1 in agent.m.unreachable
-    assert agent.m.gave_up == 1 and agent.summary()["watchdogs"]["gave_up"] == 1
-    off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, escape_after_steps=1000))
-    assert [off.act(state).reason for _ in range(7)] == ["explore"] * 7   # the default
+    assert agent.m.gave_up == 1 and agent.summary()["watchdogs"]["frontiers_given_up"] == 1
+    off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, escape_after_steps=1000,
+                                            progress_steps=0))
+    assert [off.act(state).reason for _ in range(7)] == ["explore"] * 7
 
 
-def test_the_wait_watchdog_retries_every_frontier_after_so_many_waits():
-    state = narrow_door(0.1, step=20)                    # closed even for the last resort
-    agent = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, max_wait_steps=3,
+def _two_frontiers(near_xy: tuple[float, float]) -> MapState:
+    """:func:`narrow_door` (1 m open) with a second frontier ``near_xy``, by the agent."""
+    state = narrow_door(1.0, step=20)
+    state.frontiers = [*state.frontiers, _frontier(2, near_xy)]
+    return state
+
+
+def test_the_stall_watchdog_gives_up_a_spot_and_its_frontiers():
+    """An agent that stays put (its moves never applied) by a near frontier gives the spot
+    up after ``stall_steps`` and sets out for the far frontier; off, it never does."""
+    state = _two_frontiers((4.5, 2.5))
+    settings = FollowerSettings(initial_spin_steps=0, stall_steps=5, escape_after_steps=1000)
+    agent = fbe_agent("bed", settings)
+    agent.m.last_retry_step = 20
+    decisions = [agent.act(state) for _ in range(8)]
+    assert [d.reason for d in decisions] == ["explore"] * 8
+    assert [agent.m.frontier_id] == [1] and agent.m.dead_spots == [(4.0, 2.5)]
+    assert agent.summary()["watchdogs"] == {"frontiers_given_up": 0, "spots_given_up": 1}
+    off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, escape_after_steps=1000,
+                                            stall_steps=0))
+    for _ in range(8):
+        off.act(state)
+    assert off.m.frontier_id == 2 and "watchdogs" not in off.summary()
+
+
+def test_with_only_a_given_up_spots_frontiers_left_the_agent_turns_rather_than_stops():
+    state = _two_frontiers((4.5, 2.5))
+    state.frontiers = state.frontiers[1:]                   # only the near one
+    agent = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, stall_steps=3,
                                               escape_after_steps=1000))
     agent.m.last_retry_step = 20
-    assert [agent.act(state).reason for _ in range(3)] == ["wait"] * 3
-    assert agent.m.forced_retries == 1 and agent.m.last_retry_step == 20
-    assert not agent.m.unreachable                       # every frontier gets its chance
+    reasons = [agent.act(state).reason for _ in range(6)]
+    assert reasons[:3] == ["explore"] * 3 and set(reasons[3:]) <= {"wait", "squeeze"}
+    assert "done" not in reasons
+
+
+def test_backtrack_walks_the_trail_back_with_its_loops_cut_out():
+    east = [(0.0, 0.0), (0.25, 0.0), (0.5, 0.0), (0.75, 0.0)]
+    turned = backtrack(Pose2D(0.75, 0.0, 0.0), east, (0.75, 0.0), 0.4, 30.0)
+    assert turned[:6] in (["turn_left"] * 6, ["turn_right"] * 6)    # about face ...
+    assert turned[6:] == ["move_forward"] * 2                       # ... 0.5 m > 0.4 m back
+    # out east and back to (0.25, 0): the loop is skipped, one move west reaches (0, 0)
+    loop = [(0.0, 0.0), (0.25, 0.0), (0.5, 0.0), (0.25, 0.0)]
+    assert backtrack(Pose2D(0.25, 0.0, math.pi), loop, (0.5, 0.0), 5.0, 30.0) == [
+        "move_forward"]
+    assert backtrack(Pose2D(0.0, 0.0, 0.0), [(0.0, 0.0)], (0.0, 0.0), 1.0, 30.0) == []
+
+
+def test_with_no_view_point_reachable_a_frontier_is_looked_at_from_the_nearest_cells():
+    """The door shut and the west room's pocket sealed: neither frontier's view point can
+    be reached. The agent walks to the cells nearest the pocket's centre, faces it, and
+    only then turns in place; without the fallback it turns in place at once."""
+    grid = two_rooms()
+    ys, xs = np.mgrid[0:100, 0:200]
+    grid[np.abs(np.hypot((xs + 0.5) * CELL - 1.0, (ys + 0.5) * CELL - 1.0) - 0.45) < 0.04] = (
+        OCCUPIED)
+    grid[40:60, 99:101] = OCCUPIED
+    msg = msgspec.structs.replace(update("e", 20, []),
+                                  occupancy=m.CompressedArray.from_numpy(grid),
+                                  frontiers=[_frontier(1, (7.0, 2.5)), _frontier(2, (1.0, 1.0))])
+    state = MapState("e", agent_radius_m=0.18)
+    state.apply(msg)
+    off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, squeeze_radius_m=0.0,
+                                            look_from_m=0.0))
+    assert off.act(state).reason == "wait"
+    agent = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, squeeze_radius_m=0.0))
+    agent.m.last_retry_step = 20
+    assert agent.act(state).reason == "explore_afar"             # towards the pocket
+    for yaw, reason in ((0.0, "look_afar"), (-math.pi / 2, "wait")):   # then faces it
+        state.apply(msgspec.structs.replace(msg, step=21, pose=m.Pose(x_m=1.0, y_m=1.8,
+                                                                     yaw_rad=yaw)))
+        assert agent.act(state).reason == reason                # 0.8 m from its centre
+    assert agent.m.seen_from_afar == {2}

@@ -80,12 +80,20 @@ def test_the_best_valued_frontier_is_taken_then_kept_unless_its_value_falls():
     assert chooser.counts["kept"] == 1
     # a frame facing 3 scores 0.1: its value falls below 0.7 - 0.01, the best is taken
     # again, and that is 3 still only if nothing else is higher: frontier 1, seen now at 0.1
-    # too, ties go to the lower id
+    # too, ties go to the nearer
     low = _state(0.1)
     chooser.observe(low)
     pick = chooser.choose(low, low.frontiers, here)
     assert chooser.counts["kept"] == 1 and pick.id == 3
     assert chooser.value(pick) < 0.7 - 0.01
+
+
+def test_equal_values_go_to_the_nearest_frontier():
+    """Nothing scored yet, every value 0: the nearest (3, 0.8 m ahead), not the lowest id."""
+    agent = vlfm_agent()
+    state = _state(None)
+    agent.chooser.observe(state)
+    assert agent.chooser.choose(state, state.frontiers, agent._from_agent(state)).id == 3
 
 
 def test_a_repeated_state_is_skipped_as_a_cycle():

@@ -258,7 +258,8 @@ class PlannerSummary(Message):
     (``explore``, ``approach``, ``recover``, ``wait``, ...), and what the agent's frontier
     chooser reports (``choices``: decisions by kind, i.e. how often it re-planned;
     ``as_greedy``: hsg's decisions by kind and whether they set out for the frontier
-    greedy-semantic's rule picks, ``visit_zone/same``)."""
+    greedy-semantic's rule picks, ``visit_zone/same``; ``watchdogs``: what the follower's
+    watchdogs gave up, ``frontiers_given_up`` and ``spots_given_up``)."""
 
     episode_uid: str
     agent: str
@@ -266,6 +267,7 @@ class PlannerSummary(Message):
     decisions: dict[str, int] = {}
     choices: dict[str, int] = {}
     as_greedy: dict[str, int] = {}
+    watchdogs: dict[str, int] = {}
     # the agent's own time per decision (``act``, ms; the waits for graphs, priors and
     # frame scores not included): median and 90th percentile; -1: not recorded
     act_ms_p50: float = -1.0

@@ -49,21 +49,29 @@ class FollowerSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown
     escape_after_steps: int = 24       # this long in one place (two turns round): escape
     escape_probe_m: float = 1.0        # how far the escape looks along each heading
     squeeze_radius_m: float = 0.12     # the last resort's inflation (0: no last resort)
-    # Watchdogs (issue 22, "a follower that never gets stuck"; 0: off, the behaviour of
-    # Table 1 and of issue 21's benchmark runs, until they are measured on whole sets):
-    progress_steps: int = 0            # a frontier walked towards this long without
+    # Issue 22's "a follower that never gets stuck" (0: off, as in the runs before
+    # session 17, Table 1's and issue 21's first benchmark runs among them):
+    progress_steps: int = 40           # a frontier walked towards this long without
     #                                    getting progress_m closer counts as unreachable
     progress_m: float = 0.25
-    max_wait_steps: int = 0            # this many `wait` steps in a row: retry every
-    #                                    frontier now, without waiting for retry_every_steps
+    stall_steps: int = 60              # this long within stall_radius_m of one point (by the
+    #                                    agent's own pose): the spot is given up, and no
+    #                                    frontier seen from within stall_radius_m of it is
+    #                                    chosen again this episode
+    stall_radius_m: float = 1.0        # the sim's progress radius (its `stuck` measure)
+    look_from_m: float = 2.0           # no frontier's view point reachable: look at one
+    #                                    from the reachable cells nearest it, this close
 
     def __post_init__(self) -> None:
         if self.squeeze_radius_m < 0:
             raise ValueError(f"squeeze_radius_m: must be >= 0, got {self.squeeze_radius_m}")
-        if self.progress_steps < 0 or self.max_wait_steps < 0 or self.progress_m <= 0:
-            raise ValueError("progress_steps >= 0, max_wait_steps >= 0 and progress_m > 0 "
-                             f"are required, got {self.progress_steps}, "
-                             f"{self.max_wait_steps}, {self.progress_m}")
+        if self.look_from_m < 0:
+            raise ValueError(f"look_from_m: must be >= 0, got {self.look_from_m}")
+        if min(self.progress_steps, self.stall_steps) < 0 or min(self.progress_m,
+                                                                  self.stall_radius_m) <= 0:
+            raise ValueError("progress_steps >= 0, stall_steps >= 0, progress_m > 0 and "
+                             f"stall_radius_m > 0 are required, got {self.progress_steps}, "
+                             f"{self.stall_steps}, {self.progress_m}, {self.stall_radius_m}")
 
 
 @dataclass
@@ -81,10 +89,12 @@ class _Memory:
     still_steps: int = 0                # steps since the agent last changed position
     still_at: tuple[float, float] | None = None
     progress: tuple[int, float, int] | None = None   # frontier id, best distance, steps since
-    waits: int = 0                      # `wait` decisions in a row
     follow_value_m: float = math.inf    # the last _follow's distance from the agent to its goal
+    anchor: tuple[float, float] | None = None   # the stall watchdog's point ...
+    anchor_steps: int = 0               # ... and the steps since the agent was farther
+    dead_spots: list[tuple[float, float]] = field(default_factory=list)   # given up
     gave_up: int = 0                    # frontiers the progress watchdog gave up
-    forced_retries: int = 0             # retries the wait watchdog forced
+    seen_from_afar: set[int] = field(default_factory=set)   # frontiers _look_from_afar did
 
 
 class FrontierFollower:
@@ -114,7 +124,8 @@ class FrontierFollower:
 
     def summary(self) -> dict[str, dict[str, int]]:
         out = dict(self.chooser.summary())
-        watchdogs = {"gave_up": self.m.gave_up, "forced_retries": self.m.forced_retries}
+        watchdogs = {"frontiers_given_up": self.m.gave_up,
+                     "spots_given_up": len(self.m.dead_spots)}
         if any(watchdogs.values()):
             out["watchdogs"] = watchdogs
         return out
@@ -144,7 +155,6 @@ class FrontierFollower:
         if self.target_rule is not None:
             self.target_rule.observe(state)
         decision = self._decide(state)
-        self.m.waits = self.m.waits + 1 if decision.reason == "wait" else 0
         self.m.last_pose, self.m.last_action = state.pose, decision.action
         return decision
 
@@ -171,6 +181,7 @@ class FrontierFollower:
         xy = (state.pose.x, state.pose.y)
         self.m.still_steps = self.m.still_steps + 1 if xy == self.m.still_at else 0
         self.m.still_at = xy
+        self._watch_place(state)
         if self.m.still_steps >= self.s.escape_after_steps and not self.m.plan:
             self.m.still_steps = 0
             self.m.plan = deque(self._escape(state))
@@ -185,6 +196,37 @@ class FrontierFollower:
             if decision is not None:
                 return decision
         return self._explore(state)
+
+    def _watch_place(self, state: MapState) -> None:
+        """The stall watchdog: ``stall_steps`` steps within ``stall_radius_m`` of one point
+        (the anchor moves when the agent gets farther, as the sim's `stuck` measure does)
+        give the spot up. Whatever kept the agent there (a frontier in a nook behind a
+        cabinet that neither the planning grid nor the last resort's can reach, the agent
+        wedged between chairs and squeezing at the nearest frontier) is a frontier near
+        it: those are not chosen again (:meth:`_candidates`, :meth:`_squeeze`), so the
+        agent turns to the next; and it walks back the way it came (:func:`backtrack`),
+        since a nook it walked into between pieces of furniture can close behind it on
+        every map it plans on (open_plan_0002_ep007)."""
+        if not self.s.stall_steps:
+            return
+        xy = (state.pose.x, state.pose.y)
+        if self.m.anchor is None or math.dist(xy, self.m.anchor) > self.s.stall_radius_m:
+            self.m.anchor, self.m.anchor_steps = xy, 0
+            return
+        self.m.anchor_steps += 1
+        if self.m.anchor_steps >= self.s.stall_steps:
+            self.m.dead_spots.append(self.m.anchor)
+            self.m.anchor_steps = 0
+            self.m.frontier_id = None
+            self.m.plan = deque(backtrack(state.pose, state.trail_xy, self.m.anchor,
+                                          self.s.stall_radius_m + 0.5,
+                                          self.s.motion.turn_angle_deg))
+
+    def _dead(self, frontier: Frontier) -> bool:
+        """Whether ``frontier``'s view point lies near a spot the stall watchdog gave up."""
+        vx, vy = frontier.viewpoint_xy_m
+        return any(math.hypot(vx - x, vy - y) <= self.s.stall_radius_m
+                   for x, y in self.m.dead_spots)
 
     def _escape(self, state: MapState) -> list[str]:
         """Turns towards the heading with the longest run of non-occupied cells, then one
@@ -266,9 +308,10 @@ class FrontierFollower:
                 self.m.unreachable.add(frontier.id)
             self.m.frontier_id = None
             frontier = self._current_frontier(state)
-        if self.m.looked_at or self.m.unreachable:
-            # until those frontiers get another chance
-            return self._squeeze(state) or self._wait(state)
+        if self.m.looked_at or self.m.unreachable or self._any_dead(state):
+            # until those frontiers get another chance (a given-up spot's never do: with
+            # only those left, the agent turns in place rather than stops)
+            return self._look_from_afar(state) or self._squeeze(state) or self._wait(state)
         remaining = self._candidates(state)
         if remaining:
             # Frontiers remain but the agent's own choice gave none (the hsg agent's chosen
@@ -282,7 +325,7 @@ class FrontierFollower:
                 if action is not None:
                     return Decision(action, "explore")
             self.m.unreachable.update(f.id for f in remaining)
-            return self._squeeze(state) or self._wait(state)
+            return self._look_from_afar(state) or self._squeeze(state) or self._wait(state)
         return Decision("stop", "done")
 
     def _no_progress(self, frontier_id: int) -> bool:
@@ -304,12 +347,51 @@ class FrontierFollower:
         self.m.progress = (frontier_id, best, since + 1)
         return since + 1 >= self.s.progress_steps
 
+    def _look_from_afar(self, state: MapState) -> Decision | None:
+        """With no frontier's view point reachable, walk to the reachable cells nearest the
+        centre of a frontier, within ``look_from_m`` of it (those within 0.5 m of the
+        nearest such distance), and look at it from there; each frontier once an episode.
+        A frontier's view point is in the unknown space it borders; where furniture hid
+        that space from every view so far (the free floor past an armchair in a hallway,
+        open_plan_0001_ep008), no view point can be reached, and a look from the nearest
+        place the map does reach shows the floor and opens the way."""
+        radius = self.s.look_from_m
+        if radius <= 0:
+            return None
+        from_agent = self._from_agent(state)
+        xs, ys = state.grid.cell_centres()
+        best: tuple[float, Frontier, np.ndarray] | None = None
+        for f in state.frontiers:
+            if (f.viewpoint_xy_m is None or f.id in self.m.seen_from_afar
+                    or f.id in self.m.looked_at or self._dead(f)):
+                continue
+            cx, cy = f.centroid_xy_m
+            dist = np.hypot(xs - cx, ys - cy)
+            ok = (dist <= radius) & np.isfinite(from_agent)
+            if not ok.any():
+                continue
+            goal = ok & (dist <= dist[ok].min() + 0.5)
+            cost = float(from_agent[goal].min())
+            if best is None or cost < best[0]:
+                best = (cost, f, goal)
+        if best is None:
+            return None
+        _, frontier, goal = best
+        row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
+        if state.grid.in_bounds(row, col) and goal[row, col]:
+            turn = turn_towards(state.pose, frontier.centroid_xy_m, self.s.motion.turn_angle_deg)
+            if turn is not None:
+                return Decision(turn, "look_afar")
+            self.m.seen_from_afar.add(frontier.id)
+            return None
+        action = self._follow(state, goal)
+        if action is None:
+            self.m.seen_from_afar.add(frontier.id)     # not to be tried again
+            return None
+        return Decision(action, "explore_afar")
+
     def _wait(self, state: MapState) -> Decision:
-        """Turn in place until the map changes; after ``max_wait_steps`` of it, give every
-        frontier another chance at once (the retry of :meth:`_current_frontier`)."""
-        if self.s.max_wait_steps and self.m.waits + 1 >= self.s.max_wait_steps:
-            self._retry(state)
-            self.m.forced_retries += 1
+        """Turn in place until the map changes."""
         return Decision("turn_left", "wait")
 
     def _squeeze(self, state: MapState) -> Decision | None:
@@ -326,7 +408,7 @@ class FrontierFollower:
             return None
         thin = state.thin_grid(radius)
         frontiers = [f for f in state.frontiers if f.viewpoint_xy_m is not None
-                     and f.id not in self.m.looked_at]
+                     and f.id not in self.m.looked_at and not self._dead(f)]
         if not frontiers:
             return None
         from_agent = self._from_agent(state, thin)
@@ -383,7 +465,12 @@ class FrontierFollower:
 
     def _candidates(self, state: MapState) -> list:
         return [f for f in state.frontiers if f.viewpoint_xy_m is not None
-                and f.id not in self.m.looked_at and f.id not in self.m.unreachable]
+                and f.id not in self.m.looked_at and f.id not in self.m.unreachable
+                and not (self.m.dead_spots and self._dead(f))]
+
+    def _any_dead(self, state: MapState) -> bool:
+        return bool(self.m.dead_spots) and any(
+            self._dead(f) for f in state.frontiers if f.viewpoint_xy_m is not None)
 
     def _reaches_any(self, state: MapState, frontiers: list) -> bool:
         """Whether the agent can reach the viewpoint of any of ``frontiers`` on M_t."""
@@ -415,6 +502,33 @@ class FrontierFollower:
         xs, ys = grid.cell_centres()
         near = (xs - state.pose.x) ** 2 + (ys - state.pose.y) ** 2 <= radius_m ** 2
         return near & grid.navigable
+
+
+def backtrack(pose: Pose2D, trail_xy: list[tuple[float, float]],
+              away_from: tuple[float, float], distance_m: float, turn_angle_deg: float,
+              max_moves: int = 16) -> list[str]:
+    """The actions that walk ``trail_xy`` (the agent's distinct positions, the last its
+    own) back, loops cut out, until a position farther than ``distance_m`` from
+    ``away_from``, or ``max_moves`` moves: at each earlier position, the turns that face
+    it, then a forward move. The agent has stood on every one of them, whatever the map
+    says now."""
+    points = trail_xy
+    actions: list[str] = []
+    x, y, yaw = pose.x, pose.y, pose.yaw_rad
+    turn = math.radians(turn_angle_deg)
+    i = len(points) - 1
+    while i > 0 and actions.count("move_forward") < max_moves:
+        # the earliest visit of this position: the loop since is walked past
+        i = next(j for j in range(i + 1) if math.dist(points[j], points[i]) < 0.01)
+        if i == 0:
+            break
+        px, py = points[i - 1]
+        k = round(math.remainder(math.atan2(py - y, px - x) - yaw, 2 * math.pi) / turn)
+        actions += ["turn_left" if k > 0 else "turn_right"] * abs(k) + ["move_forward"]
+        x, y, yaw, i = px, py, yaw + k * turn, i - 1
+        if math.dist((x, y), away_from) > distance_m:
+            break
+    return actions
 
 
 def field_at(state: MapState, field_m: np.ndarray, xy: tuple[float, float]) -> float:

@@ -109,6 +109,7 @@ class PlannerService(Service[PlannerConfig]):
             steps=sum(self._reasons.values()), decisions=dict(self._reasons.most_common()),
             choices=dict(collections.Counter(chooser.get("choices", {})).most_common()),
             as_greedy=dict(sorted(chooser.get("as_greedy", {}).items())),
+            watchdogs=dict(sorted(chooser.get("watchdogs", {}).items())),
             act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90))
 
     def _end_episode(self, note: str = "") -> None:

@@ -8,7 +8,10 @@ reaches through free cells within the field of view and the depth range
 (:func:`visible_cells`). A frontier's value is the median value of the seen cells within
 ``radius_m`` of its centre. As VLFM's ITM policy (v2) does, every step:
 
-1. the reachable frontiers are sorted by value, best first;
+1. the reachable frontiers are sorted by value, best first (equal values: the nearer
+   first; with no vision model, the offline scores are often exactly equal, e.g. every
+   frame that saw nothing related scores the same floor, where VLFM's continuous
+   image–text scores never tie);
 2. the last frontier pursued is kept while it is still a frontier (by id, or one within
    ``radius_m`` of it) and its value is at least the value it had, less ``stick_margin``;
 3. otherwise the best frontier whose (agent cell, frontier, top two values) was not the
@@ -16,9 +19,9 @@ reaches through free cells within the field of view and the depth range
    same place in the same situation means a loop);
 4. if every frontier is such a repeat, the nearest.
 
-No travel cost enters the choice, as in VLFM. Target detection, approach, stop and motion
-are the shared follower's (:mod:`.follower`), so vlfm differs from the other agents in
-the frontier choice alone. It never reads the scene graph, a prior or ground truth.
+No travel cost enters the choice, as in VLFM, except to break ties. Target detection,
+approach, stop and motion are the shared follower's (:mod:`.follower`), so vlfm differs
+from the other agents in the frontier choice alone. It never reads the scene graph, a prior or ground truth.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from hsgnav.contracts.messages import Frontier
 from hsgnav.nav.occupancy import FREE
 from services.planner import value_map as vmap
 from services.planner.agent import Task
-from services.planner.follower import nearest_frontier, reachable
+from services.planner.follower import field_at, nearest_frontier, reachable
 from services.planner.map_state import MapState
 
 
@@ -151,7 +154,8 @@ class Vlfm:
         if not open_:
             return None
         scored = sorted(((self.value(f), f) for f in open_),
-                        key=lambda vf: (-vf[0], vf[1].id))
+                        key=lambda vf: (-vf[0], field_at(state, from_agent,
+                                                         vf[1].viewpoint_xy_m), vf[1].id))
         top_two = tuple(round(v, 4) for v, _ in scored[:2])
         pick = self._kept(scored)
         if pick is not None:

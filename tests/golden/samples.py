@@ -161,6 +161,7 @@ SAMPLES: dict[str, m.Message] = {
         decisions={"spin": 12, "explore": 25, "stop_at_target": 1, "approach": 2},
         choices={"visit_zone": 2, "visit_unexplored": 1},
         as_greedy={"visit_zone/same": 2, "visit_unexplored/different": 1},
+        watchdogs={"frontiers_given_up": 1, "spots_given_up": 1},
         act_ms_p50=3.5, act_ms_p90=12.25),
     "gateway_stats_request": m.GatewayStatsRequest(),
     "gateway_stats": m.GatewayStats(
