@@ -377,6 +377,36 @@ def main(argv: list[str] | None = None) -> None:
         for name, per_episode in agreement.items():
             if per_episode:
                 print(as_greedy_line(name, per_episode))
+    watched = {name: watchdog_episodes(d, set(runs[name]))
+               for name, d in zip(runs, args.runs, strict=True)}
+    if any(watched.values()):
+        print("\nThe follower's ways out (PlannerSummary `watchdogs`, and the decisions "
+              "`explore_afar`, `look_afar`); an episode none of them touched ran as it "
+              "would have with them off:\n")
+        print("| run | episodes touched | their successes | frontiers given up | spots given "
+              "up | look-from-afar steps |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for name, per_episode in watched.items():
+            total = sum(per_episode.values(), collections.Counter())
+            wins = sum(runs[name][e]["metrics"]["success"] for e in per_episode)
+            print(f"| {name} | {len(per_episode)} | {wins} | {total['frontiers_given_up']} | "
+                  f"{total['spots_given_up']} | {total['afar']} |")
+
+
+def watchdog_episodes(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
+    """Episode id -> what the follower's watchdogs gave up (and its look-from-afar steps,
+    ``afar``), for the episodes where any of it happened."""
+    out: dict[str, collections.Counter] = {}
+    for line in (run_dir / "episodes.jsonl").read_text(encoding="utf-8").splitlines():
+        row = json.loads(line)
+        summary = row.get("planner") or {}
+        episode = row["episode"]["episode_id"]
+        counts = collections.Counter(summary.get("watchdogs", {}))
+        made = summary.get("decisions", {})
+        counts["afar"] = made.get("explore_afar", 0) + made.get("look_afar", 0)
+        if episode in episode_ids and any(counts.values()):
+            out[episode] = counts
+    return out
 
 
 def as_greedy_line(name: str, per_episode: dict[str, collections.Counter]) -> str:

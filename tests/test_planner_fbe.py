@@ -8,10 +8,10 @@ import msgspec
 import numpy as np
 
 from hsgnav.contracts import messages as m
+from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import FREE, OCCUPIED
 from services.planner.agent import Task
 from services.planner.fbe import Nearest
-from hsgnav.nav.motion import Pose2D
 from services.planner.follower import FollowerSettings, FrontierFollower, backtrack, field_at
 from services.planner.map_state import MapState
 from tests.test_hsg_service import two_rooms, update

@@ -21,7 +21,8 @@ reaches through free cells within the field of view and the depth range
 
 No travel cost enters the choice, as in VLFM, except to break ties. Target detection,
 approach, stop and motion are the shared follower's (:mod:`.follower`), so vlfm differs
-from the other agents in the frontier choice alone. It never reads the scene graph, a prior or ground truth.
+from the other agents in the frontier choice alone. It never reads the scene graph, a
+prior or ground truth.
 """
 
 from __future__ import annotations
