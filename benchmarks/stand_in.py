@@ -110,12 +110,12 @@ def code_files(agent: str) -> list[str]:
     files = {f for f in files if not f.startswith("hsgnav/")}
     for service in agent_spec(agent).services:
         if service != "planner":
-            files |= _tracked(f"services/{service}")
-    files |= _tracked("hsgnav")
+            files |= _files_under(f"services/{service}")
+    files |= _files_under("hsgnav")
     return sorted(files)
 
 
-def _tracked(folder: str) -> set[str]:
+def _files_under(folder: str) -> set[str]:
     """Every file under ``folder`` but the bytecode caches."""
     return {p.relative_to(ROOT).as_posix() for p in (ROOT / folder).rglob("*")
             if p.is_file() and "__pycache__" not in p.parts}
