@@ -51,5 +51,5 @@ def _install(folder: str) -> None:
 if FOLDER:
     try:
         _install(FOLDER)
-    except ImportError:   # a process of another project, or before services is on the path
-        pass
+    except ImportError:   # a process of another project, or services not on the path:
+        FOLDER = None     # no trace
