@@ -218,15 +218,18 @@ LEGACY_LINES = {
 
 def summaries(run_dir: Path, episode_ids: set[str], part: str
               ) -> dict[str, collections.Counter]:
-    """Episode id -> one part of its planner summary (``decisions``, ``choices`` or
-    ``as_greedy``), for the episodes that have it."""
+    """Episode id -> one part of its planner summary (``decisions``, ``choices``,
+    ``as_greedy`` or ``watchdogs``), for the episodes that have it (an archived run's
+    planner logs for the parts logged before summaries existed)."""
     out: dict[str, collections.Counter] = {}
     for line in (run_dir / "episodes.jsonl").read_text(encoding="utf-8").splitlines():
         row = json.loads(line)
         episode, summary = row["episode"]["episode_id"], row.get("planner")
         if summary is not None and episode in episode_ids and summary.get(part):
             out[episode] = collections.Counter(summary[part])
-    return out or _legacy_logged(run_dir, episode_ids, LEGACY_LINES[part])
+    if out or part not in LEGACY_LINES:
+        return out
+    return _legacy_logged(run_dir, episode_ids, LEGACY_LINES[part])
 
 
 def _legacy_logged(run_dir: Path, episode_ids: set[str],
@@ -396,17 +399,12 @@ def main(argv: list[str] | None = None) -> None:
 def watchdog_episodes(run_dir: Path, episode_ids: set[str]) -> dict[str, collections.Counter]:
     """Episode id -> what the follower's watchdogs gave up (and its look-from-afar steps,
     ``afar``), for the episodes where any of it happened."""
-    out: dict[str, collections.Counter] = {}
-    for line in (run_dir / "episodes.jsonl").read_text(encoding="utf-8").splitlines():
-        row = json.loads(line)
-        summary = row.get("planner") or {}
-        episode = row["episode"]["episode_id"]
-        counts = collections.Counter(summary.get("watchdogs", {}))
-        made = summary.get("decisions", {})
-        counts["afar"] = made.get("explore_afar", 0) + made.get("look_afar", 0)
-        if episode in episode_ids and any(counts.values()):
-            out[episode] = counts
-    return out
+    out = summaries(run_dir, episode_ids, "watchdogs")
+    for episode, made in decisions(run_dir, episode_ids).items():
+        afar = made["explore_afar"] + made["look_afar"]
+        if afar:
+            out.setdefault(episode, collections.Counter())["afar"] = afar
+    return {e: c for e, c in out.items() if any(c.values())}
 
 
 def as_greedy_line(name: str, per_episode: dict[str, collections.Counter]) -> str:

@@ -123,6 +123,27 @@ def test_the_typed_planner_summaries_give_the_same_figures_as_the_logs(tmp_path,
     assert "| a | 3 | 4.00 | 7.00 |" in out          # medians of (2, 4, 9) and (5, 7, 30)
 
 
+def test_the_ways_out_are_counted_per_episode_they_touched(tmp_path, capsys):
+    import json
+
+    write_run(tmp_path, "a", "fbe", {}, {"e0": "success", "e1": "success", "e2": "never"})
+    planner = {
+        "e0": {"decisions": {"explore": 40}},                      # untouched
+        "e1": {"decisions": {"explore": 50, "explore_afar": 6, "look_afar": 2}},
+        "e2": {"decisions": {"explore": 400},
+               "watchdogs": {"frontiers_given_up": 1, "spots_given_up": 2}},
+    }
+    path = tmp_path / "a" / "episodes.jsonl"
+    rows = [json.loads(line) for line in path.open()]
+    for row in rows:
+        episode = row["episode"]["episode_id"]
+        row["planner"] = {"episode_uid": f"{episode}.1", "agent": "fbe", "steps": 1,
+                          **planner[episode]}
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    load_script().main([str(tmp_path / "a")])
+    assert "| a | 2 | 1 | 1 | 2 | 8 |" in capsys.readouterr().out
+
+
 def test_the_episodes_with_a_decision_reason_are_listed(tmp_path, capsys):
     write_run(tmp_path, "a", "fbe", {}, {"e0": "success", "e1": "never"})
     logs = tmp_path / "logs" / "a" / "w0"
