@@ -12,7 +12,7 @@ from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import FREE, OCCUPIED
 from services.planner.agent import Task
 from services.planner.fbe import Nearest
-from services.planner.follower import FollowerSettings, FrontierFollower, backtrack, field_at
+from services.planner.follower import FollowerSettings, FrontierFollower, field_at, way_back
 from services.planner.map_state import MapState
 from tests.test_hsg_service import two_rooms, update
 
@@ -255,6 +255,8 @@ def test_the_stall_watchdog_gives_up_a_spot_and_its_frontiers():
     decisions = [agent.act(state) for _ in range(8)]
     assert [d.reason for d in decisions] == ["explore"] * 8
     assert [agent.m.frontier_id] == [1] and agent.m.dead_spots == [(4.0, 2.5)]
+    assert agent.m.dead_frontiers == {2}        # the one it set out for from the spot
+    assert agent.m.way_back is None             # it never was anywhere else
     assert agent.summary()["watchdogs"] == {"frontiers_given_up": 0, "spots_given_up": 1}
     off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, escape_after_steps=1000,
                                             stall_steps=0))
@@ -274,16 +276,33 @@ def test_with_only_a_given_up_spots_frontiers_left_the_agent_turns_rather_than_s
     assert "done" not in reasons
 
 
-def test_backtrack_walks_the_trail_back_with_its_loops_cut_out():
-    east = [(0.0, 0.0), (0.25, 0.0), (0.5, 0.0), (0.75, 0.0)]
-    turned = backtrack(Pose2D(0.75, 0.0, 0.0), east, (0.75, 0.0), 0.4, 30.0)
-    assert turned[:6] in (["turn_left"] * 6, ["turn_right"] * 6)    # about face ...
-    assert turned[6:] == ["move_forward"] * 2                       # ... 0.5 m > 0.4 m back
-    # out east and back to (0.25, 0): the loop is skipped, one move west reaches (0, 0)
-    loop = [(0.0, 0.0), (0.25, 0.0), (0.5, 0.0), (0.25, 0.0)]
-    assert backtrack(Pose2D(0.25, 0.0, math.pi), loop, (0.5, 0.0), 5.0, 30.0) == [
-        "move_forward"]
-    assert backtrack(Pose2D(0.0, 0.0, 0.0), [(0.0, 0.0)], (0.0, 0.0), 1.0, 30.0) == []
+def test_the_way_back_is_the_latest_trail_point_out_of_reach():
+    trail = [(0.0, 0.0), (1.0, 0.0), (2.0, 0.0), (1.0, 0.0), (1.2, 0.1)]
+    assert way_back(trail, (1.2, 0.1), 0.7) == (2.0, 0.0)      # the last one that far
+    assert way_back(trail, (1.2, 0.1), 1.1) == (0.0, 0.0)
+    assert way_back(trail, (1.0, 0.0), 1.5) is None
+
+
+def test_backing_out_walks_the_trail_the_inflated_map_has_closed():
+    """:func:`boxed_in`, come in from the east: no 0.25 m move is free on the planning
+    grid, but the trail is on the thin grid, and the agent backs out along it, replanning
+    at every step, until it is within 0.3 m of the way back; off (no thin grid), the
+    planning grid has no move, and it does not try."""
+    trail = [(3.0, 2.5), (2.75, 2.5), (2.5, 2.5), (2.25, 2.5), (2.0, 2.5)]
+    agent = fbe_agent("bed", FollowerSettings(initial_spin_steps=0))
+    agent.m.way_back = (3.0, 2.5)
+    for yaw, action in ((math.pi / 2, "turn_right"), (0.0, "move_forward")):
+        state = boxed_in(yaw_rad=yaw)               # facing north, then east
+        state.trail_xy = list(trail)
+        decision = agent.act(state)
+        assert (decision.action, decision.reason) == (action, "back_out")
+    state.apply(msgspec.structs.replace(update("e", 41, []),
+                                        pose=m.Pose(x_m=2.75, y_m=2.5, yaw_rad=0.0)))
+    assert agent.act(state).reason != "back_out" and agent.m.way_back is None
+    off = fbe_agent("bed", FollowerSettings(initial_spin_steps=0, squeeze_radius_m=0.0))
+    off.m.way_back = (3.0, 2.5)
+    assert off.act(boxed_in(yaw_rad=math.pi / 2)).reason != "back_out"
+    assert off.m.way_back is None
 
 
 def test_with_no_view_point_reachable_a_frontier_is_looked_at_from_the_nearest_cells():

@@ -95,6 +95,10 @@ class _Memory:
     dead_spots: list[tuple[float, float]] = field(default_factory=list)   # given up
     gave_up: int = 0                    # frontiers the progress watchdog gave up
     seen_from_afar: set[int] = field(default_factory=set)   # frontiers _look_from_afar did
+    anchor_frontiers: set[int] = field(default_factory=set)  # pursued since the anchor's set
+    dead_frontiers: set[int] = field(default_factory=set)    # ... when its spot was given up
+    way_back: tuple[float, float] | None = None   # the trail point backing out walks to ...
+    way_back_steps: int = 0                        # ... and the steps it has taken
 
 
 class FrontierFollower:
@@ -190,6 +194,10 @@ class FrontierFollower:
             self.m.plan = deque(["turn_left"] * 3)  # face away from what keeps blocking us
         if self.m.plan:
             return Decision(self.m.plan.popleft(), "recover")
+        if self.m.way_back is not None:
+            decision = self._back_out(state)
+            if decision is not None:
+                return decision
         targets = self.target_objects(state)
         if targets:
             decision = self._approach(state, targets)
@@ -200,30 +208,59 @@ class FrontierFollower:
     def _watch_place(self, state: MapState) -> None:
         """The stall watchdog: ``stall_steps`` steps within ``stall_radius_m`` of one point
         (the anchor moves when the agent gets farther, as the sim's `stuck` measure does)
-        give the spot up. Whatever kept the agent there (a frontier in a nook behind a
-        cabinet that neither the planning grid nor the last resort's can reach, the agent
-        wedged between chairs and squeezing at the nearest frontier) is a frontier near
-        it: those are not chosen again (:meth:`_candidates`, :meth:`_squeeze`), so the
-        agent turns to the next; and it walks back the way it came (:func:`backtrack`),
-        since a nook it walked into between pieces of furniture can close behind it on
-        every map it plans on (open_plan_0002_ep007)."""
+        give the spot up. Whatever kept the agent there is a frontier near it (one in a
+        nook behind a cabinet that neither the planning grid nor the last resort's can
+        reach; the agent wedged between chairs and squeezing at the nearest one), or one
+        the agent set out for from there and could not walk towards (the discrete moves
+        stall in a corner, frontier after frontier, suites_0000_ep004). Neither is chosen
+        again (:meth:`_dead`), so the agent turns to the next; and it backs out the way it
+        came (:meth:`_back_out`), since a nook it walked into between pieces of furniture
+        can close behind it on every map it plans on (open_plan_0002_ep007)."""
         if not self.s.stall_steps:
             return
         xy = (state.pose.x, state.pose.y)
         if self.m.anchor is None or math.dist(xy, self.m.anchor) > self.s.stall_radius_m:
             self.m.anchor, self.m.anchor_steps = xy, 0
+            self.m.anchor_frontiers = set()
             return
         self.m.anchor_steps += 1
         if self.m.anchor_steps >= self.s.stall_steps:
             self.m.dead_spots.append(self.m.anchor)
+            self.m.dead_frontiers |= self.m.anchor_frontiers
             self.m.anchor_steps = 0
             self.m.frontier_id = None
-            self.m.plan = deque(backtrack(state.pose, state.trail_xy, self.m.anchor,
-                                          self.s.stall_radius_m + 0.5,
-                                          self.s.motion.turn_angle_deg))
+            self.m.way_back = way_back(state.trail_xy, self.m.anchor,
+                                       self.s.stall_radius_m + 0.5)
+            self.m.way_back_steps = 0
+
+    def _back_out(self, state: MapState) -> Decision | None:
+        """One step towards :attr:`_Memory.way_back`, replanned at every step on the last
+        resort's thinner grid, where the agent's own trail is navigable
+        (:meth:`MapState.thin_grid`): a partial move is not reversible by replaying it,
+        and a replayed trail runs into what the partial move stopped at. Done within
+        0.3 m of the point, when no move gets closer, or after ``stall_steps`` steps."""
+        gx, gy = self.m.way_back
+        self.m.way_back_steps += 1
+        if (math.hypot(state.pose.x - gx, state.pose.y - gy) <= 0.3
+                or self.m.way_back_steps > self.s.stall_steps):
+            self.m.way_back = None
+            return None
+        radius = self.s.squeeze_radius_m
+        grid = (state.thin_grid(radius) if 0.0 < radius < state.agent_radius_m
+                else state.grid)
+        xs, ys = grid.cell_centres()
+        goal = ((xs - gx) ** 2 + (ys - gy) ** 2 <= 0.3 ** 2) & grid.navigable
+        plan = FieldFollower(grid, distance_field(grid, goal), self.s.motion).plan(state.pose)
+        if not plan:
+            self.m.way_back = None
+            return None
+        return Decision(plan[0], "back_out")
 
     def _dead(self, frontier: Frontier) -> bool:
-        """Whether ``frontier``'s view point lies near a spot the stall watchdog gave up."""
+        """Whether the stall watchdog gave ``frontier`` up: its view point lies near a spot
+        given up, or the agent set out for it from there."""
+        if frontier.id in self.m.dead_frontiers:
+            return True
         vx, vy = frontier.viewpoint_xy_m
         return any(math.hypot(vx - x, vy - y) <= self.s.stall_radius_m
                    for x, y in self.m.dead_spots)
@@ -291,6 +328,7 @@ class FrontierFollower:
                     return Decision(turn, "look")
                 self.m.looked_at.add(frontier.id)
             else:
+                self.m.anchor_frontiers.add(frontier.id)
                 action = self._follow(state, self._viewpoint_mask(state, (vx, vy), wide))
                 if action is not None and not self._no_progress(frontier.id):
                     return Decision(action, "explore")
@@ -504,31 +542,14 @@ class FrontierFollower:
         return near & grid.navigable
 
 
-def backtrack(pose: Pose2D, trail_xy: list[tuple[float, float]],
-              away_from: tuple[float, float], distance_m: float, turn_angle_deg: float,
-              max_moves: int = 16) -> list[str]:
-    """The actions that walk ``trail_xy`` (the agent's distinct positions, the last its
-    own) back, loops cut out, until a position farther than ``distance_m`` from
-    ``away_from``, or ``max_moves`` moves: at each earlier position, the turns that face
-    it, then a forward move. The agent has stood on every one of them, whatever the map
-    says now."""
-    points = trail_xy
-    actions: list[str] = []
-    x, y, yaw = pose.x, pose.y, pose.yaw_rad
-    turn = math.radians(turn_angle_deg)
-    i = len(points) - 1
-    while i > 0 and actions.count("move_forward") < max_moves:
-        # the earliest visit of this position: the loop since is walked past
-        i = next(j for j in range(i + 1) if math.dist(points[j], points[i]) < 0.01)
-        if i == 0:
-            break
-        px, py = points[i - 1]
-        k = round(math.remainder(math.atan2(py - y, px - x) - yaw, 2 * math.pi) / turn)
-        actions += ["turn_left" if k > 0 else "turn_right"] * abs(k) + ["move_forward"]
-        x, y, yaw, i = px, py, yaw + k * turn, i - 1
-        if math.dist((x, y), away_from) > distance_m:
-            break
-    return actions
+def way_back(trail_xy: list[tuple[float, float]], away_from: tuple[float, float],
+             distance_m: float) -> tuple[float, float] | None:
+    """The latest of the agent's positions ``trail_xy`` farther than ``distance_m`` from
+    ``away_from``: where it came from into that spot. None when it never was that far."""
+    for xy in reversed(trail_xy):
+        if math.dist(xy, away_from) > distance_m:
+            return xy
+    return None
 
 
 def field_at(state: MapState, field_m: np.ndarray, xy: tuple[float, float]) -> float:
