@@ -8,7 +8,6 @@ import msgspec
 import numpy as np
 
 from hsgnav.contracts import messages as m
-from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import FREE, OCCUPIED
 from services.planner.agent import Task
 from services.planner.fbe import Nearest

@@ -297,3 +297,33 @@ def test_each_decision_is_compared_with_greedy_semantics_pick(monkeypatch):
     greedy, gstate = greedy_setup("armchair", pose_x=4.0)
     greedy.act(gstate)                     # greedy-semantic does not compare with itself
     assert greedy.m.frontier_id == 2 and "as_greedy" not in greedy.summary()
+
+
+def test_with_beyond_the_knowledge_asks_for_a_room_next_to_each_region():
+    agent, _ = setup("armchair", pose_x=4.0)
+    plain = agent.knowledge
+    assert plain.descriptions() == {}            # setup() sent every one, none "beyond"
+    knowledge = graph_choice.GraphKnowledge(GraphChoiceSettings(), beyond=True)
+    knowledge.set_graph(plain.view)
+    knowledge.priors.update(plain.priors)
+    regions = plain.view.layer("region")
+    assert regions and knowledge.descriptions() == {
+        f"{r.id}:beyond": f"a room next to {r.description}" for r in regions}
+
+
+def test_an_expired_commitment_decides_at_the_next_step():
+    agent, state = setup("armchair", pose_x=4.0)
+    commitment = graph_choice.Commitment(redecide_every=10, seed=0)
+    picks = []
+
+    def pick(state, candidates, from_agent):
+        picks.append(state.step)
+        return graph_choice.Choice("visit_frontier", None, candidates)
+
+    from_agent = agent._from_agent(state)
+    for _ in range(2):
+        commitment.next(state, state.frontiers, from_agent, pick)
+    assert picks == [20]                         # kept: not due for 10 steps
+    commitment.expire()
+    _, decided = commitment.next(state, state.frontiers, from_agent, pick)
+    assert decided and picks == [20, 20]

@@ -3,11 +3,13 @@ of greedy-semantic's rule, and the commitment to a choice.
 
 - :class:`GraphKnowledge`: the latest ``hsg/graph`` (a :class:`GraphView`) and the
   gateway's prior of each region and zone description (the planner service keeps both
-  current). A frontier's value is the prior of the zone it lies in, else of the zone
-  within ``nearby_m``, else of that zone's region; near no node, r_u's prior under the
-  ``reference`` rule, else ``FALLBACK_PRIOR``.
+  current); with ``beyond``, also of "a room next to" each region (:func:`beyond`, what
+  hsg's nodes of unexplored space ask). A frontier's value is the prior of the zone it
+  lies in, else of the zone within ``nearby_m``, else of that zone's region; near no
+  node, r_u's prior under the ``reference`` rule, else ``FALLBACK_PRIOR``.
 - :class:`Commitment`: a chooser decides which node (or frontiers) to go to at most every
-  ``redecide_every`` steps, keeps that choice while its frontiers last, and walks them in
+  ``redecide_every`` steps (sooner when it calls :meth:`Commitment.expire` on an event),
+  keeps that choice while its frontiers last, and walks them in
   the order of an open ATSP tour from the agent (:mod:`.tour`; first leg geodesic, the
   others straight-line): the paper's Sec. 5.4 local planner.
 """
@@ -37,6 +39,12 @@ from services.planner.tour import open_tour
 # frontier values this close count as equal: greedy-semantic takes the nearest of them, and
 # hsg's visit(r_u) under "prior" visits all of them (HsgSettings.unexplored_margin)
 GREEDY_TIE_MARGIN = 0.02
+BEYOND = "a room next to {}"     # the space past a region's frontiers, as the gateway is asked
+
+
+def beyond(description: str) -> str:
+    """What the gateway is asked for the unexplored space past a region's frontiers."""
+    return BEYOND.format(description)
 
 
 class GraphChoiceSettings(msgspec.Struct, frozen=True, kw_only=True,
@@ -59,8 +67,9 @@ class GraphChoiceSettings(msgspec.Struct, frozen=True, kw_only=True,
 class GraphKnowledge:
     """The latest scene graph and the priors of its descriptions (module docstring)."""
 
-    def __init__(self, settings: GraphChoiceSettings) -> None:
+    def __init__(self, settings: GraphChoiceSettings, beyond: bool = False) -> None:
         self.s = settings
+        self.beyond = beyond
         self.reset()
 
     def reset(self) -> None:
@@ -72,11 +81,16 @@ class GraphKnowledge:
 
     def descriptions(self) -> dict[str, str]:
         """Region and zone descriptions of the latest graph that have no prior yet (and,
-        under the ``reference`` rule, r_u's :data:`UNEXPLORED_DESCRIPTION`)."""
+        under the ``reference`` rule, r_u's :data:`UNEXPLORED_DESCRIPTION`; with
+        ``beyond``, each region's :func:`beyond`), by an id unique in the request."""
         if self.view is None:
             return {}
         missing = {n.id: n.description for n in self.view.graph.nodes
                    if n.layer in ("region", "zone") and n.description not in self.priors}
+        if self.beyond:
+            for n in self.view.layer("region"):
+                if beyond(n.description) not in self.priors:
+                    missing[f"{n.id}:beyond"] = beyond(n.description)
         if self.s.unexplored_prior == "reference" and UNEXPLORED_DESCRIPTION not in self.priors:
             missing[UNEXPLORED] = UNEXPLORED_DESCRIPTION
         return missing
@@ -182,6 +196,11 @@ class Commitment:
             chosen = self._decide(state, candidates, from_agent, pick)
             best = self.first_of_tour(state, chosen or candidates, from_agent)
         return best, decided
+
+    def expire(self) -> None:
+        """Decide anew at the next :meth:`next` (an event: the graph changed, the choice's
+        node was searched), whatever ``redecide_every`` says."""
+        self._decided_step = -math.inf
 
     def _decide(self, state: MapState, candidates: list[Frontier], from_agent: np.ndarray,
                 pick: Pick) -> list[Frontier]:
