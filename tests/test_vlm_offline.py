@@ -107,6 +107,11 @@ def _raw() -> dict:
         (lambda d: d.update(format="other/2"), "format"),
         (lambda d: d.update(typicality_floor=0), "typicality_floor"),
         (lambda d: d["rooms"].update({"Living Room": {"synonyms": []}}), "rooms.Living Room"),
+        (lambda d: d["room_room"]["kitchen"].update(pantry=1.2), "room_room.kitchen.pantry"),
+        (lambda d: d["room_room"]["kitchen"].update(pantri=0.5), "room_room.kitchen.pantri"),
+        (lambda d: d["room_room"]["kitchen"].update(kitchen=0.5), "room_room.kitchen.kitchen"),
+        (lambda d: d["room_room"].update(pantry={"kitchen": 0.5}), "room_room.pantry.kitchen"),
+        (lambda d: d["room_room"].update(cellar={"kitchen": 0.5}), "room_room.cellar"),
     ],
 )
 def test_invalid_knowledge_names_the_field(mutate, field: str) -> None:
@@ -190,6 +195,21 @@ def test_room_posterior(kn: Knowledge) -> None:
     assert max(named, key=named.get) == "kitchen"
     uniform = kn.room_posterior([])
     assert len(set(uniform.values())) == 1
+
+
+def test_next_room_posterior(kn: Knowledge) -> None:
+    """A door of a kitchen opens onto a dining room or a pantry more often than onto a
+    bathroom; of a bedroom onto a bathroom more often than of a kitchen; it sums to 1, and
+    without room_room every room is as likely next door."""
+    kitchen = kn.next_room_posterior(kn.room_posterior([], ["kitchen"]))
+    bedroom = kn.next_room_posterior(kn.room_posterior([], ["bedroom"]))
+    assert sum(kitchen.values()) == pytest.approx(1.0)
+    assert kitchen["dining_room"] > kitchen["pantry"] > kitchen["bathroom"]
+    assert bedroom["bathroom"] > kitchen["bathroom"]
+    data = copy.deepcopy(_raw())
+    del data["room_room"]
+    flat = Knowledge(data).next_room_posterior(kn.room_posterior([], ["kitchen"]))
+    assert len({round(v, 9) for v in flat.values()}) == 1
 
 
 # --- caption and summarize -------------------------------------------------------------------
@@ -304,6 +324,21 @@ def test_prior_uses_colour_and_stated_room(backend: OfflineBackend) -> None:
     assert 0.5 < generic["t"] < 0.9 and generic["t"] > generic["x"]
 
 
+def test_prior_of_a_room_next_to_a_region(backend: OfflineBackend) -> None:
+    """What the planner asks for the space past a region's frontiers: a toilet is likelier
+    next to a bedroom (an en-suite) than next to a kitchen, and likelier there than in the
+    bedroom itself; what the region holds is not next door (no mention score)."""
+    got = prior(backend, "toilet", {
+        "bedroom": "a bedroom with a bed and a wardrobe",
+        "next_bedroom": "a room next to a bedroom with a bed and a wardrobe",
+        "next_kitchen": "a room next to a kitchen with a stove and a refrigerator",
+        "next_bathroom": "a room next to a bathroom with a toilet and a sink",
+    })
+    assert got["next_bedroom"] > got["next_kitchen"]
+    assert got["next_bedroom"] > got["bedroom"]
+    assert got["next_bathroom"] < 0.5
+
+
 def test_prior_is_fast(backend: OfflineBackend) -> None:
     kn = backend.knowledge
     names = list(kn.objects)
@@ -403,7 +438,7 @@ def test_embed_is_the_same_in_another_process(backend: OfflineBackend) -> None:
 
 
 def test_backend_identity_and_deadline(backend: OfflineBackend) -> None:
-    assert backend.name == "offline" and backend.model == "commonsense-v1"
+    assert backend.name == "offline" and backend.model == "commonsense-v2"
     assert backend.procedures == frozenset(PROCEDURES)
     assert backend.state() == "closed"
     asyncio.run(backend.aclose())

@@ -8,7 +8,10 @@ written by hand from general commonsense knowledge of homes. It holds
   an object may name a more generic object it is a ``kind_of`` (``armchair`` → ``chair``);
 - ``object_room``: how typical each object is of each room type, in [0, 1]; rooms left out
   get ``typicality_floor``;
-- ``object_object``: symmetric "usually found near" strengths in [0, 1].
+- ``object_object``: symmetric "usually found near" strengths in [0, 1];
+- ``room_room`` (optional): symmetric strengths in [0, 1] of how usually a door or an
+  opening joins two room types (a bathroom off a bedroom, a pantry off a kitchen); pairs
+  left out get :data:`ADJACENCY_FLOOR`.
 
 :class:`Knowledge` validates the file (a bad value raises ``ValueError`` naming the field,
 such as ``object_room.toilet.bathroom: 1.7 not in [0, 1]``) and offers
@@ -22,7 +25,10 @@ such as ``object_room.toilet.bathroom: 1.7 not in [0, 1]``) and offers
   after a relation phrase, and a room;
 - :meth:`Knowledge.room_posterior`: naive Bayes over room types from mentioned objects
   (uniform prior, typicalities as likelihoods with the floor for unlisted rooms), with
-  explicitly named rooms taking most of the mass.
+  explicitly named rooms taking most of the mass;
+- :meth:`Knowledge.next_room_posterior`: the type of a room reached through a door of a
+  room with a given posterior, N(t') = Σ_t P(t) · a(t, t') / Σ_u a(t, u) with a the
+  ``room_room`` strengths.
 
 Everything is deterministic: no randomness, no ``hash()``, dict order from the file.
 """
@@ -47,6 +53,7 @@ DEFAULT_PATH = Path(__file__).with_name("knowledge") / "commonsense.json"
 
 # Share of a room posterior given to rooms a text names outright; the rest follows objects.
 NAMED_ROOM_WEIGHT = 0.85
+ADJACENCY_FLOOR = 0.05       # room_room strength of a pair the file does not list
 
 KINDS = ("room", "object", "color", "relation")
 _SECTIONS = {"room": "rooms", "object": "objects", "color": "colors", "relation": "relations"}
@@ -131,6 +138,7 @@ class Knowledge:
         "path", "digest", "version", "source", "floor", "rooms", "objects", "colors", "relations",
         "kind_of", "_typ", "_near", "_color_near", "_lexicon", "_vocab", "_fold_vocab",
         "_lengths", "_typ_rows", "_object_index", "_log_typ", "_mean_typ", "_parse_cached",
+        "_next_room",
     )
 
     def __init__(self, data: Mapping[str, Any], path: str = "<dict>") -> None:
@@ -213,6 +221,9 @@ class Knowledge:
 
         self._typ = self._read_object_room(data.get("object_room"))
         self._near = self._read_object_object(data.get("object_object"))
+        adjacency = self._read_room_room(data.get("room_room", {}))
+        self._next_room = adjacency / adjacency.sum(axis=1, keepdims=True)
+        self._next_room.setflags(write=False)
         self._typ_rows: dict[str, np.ndarray] = {}
         for obj in self.objects:
             row = np.array([self.typicality(obj, room) for room in self.rooms])
@@ -295,6 +306,31 @@ class Knowledge:
                 _check_unit(field, value)
                 near[a][b] = near[b][a] = float(value)
         return near
+
+    def _read_room_room(self, table: Any) -> np.ndarray:
+        """The symmetric ``room_room`` strengths as a matrix in ``rooms`` order."""
+        if not isinstance(table, Mapping):
+            raise ValueError("room_room: expected an object")
+        index = {room: i for i, room in enumerate(self.rooms)}
+        out = np.full((len(self.rooms), len(self.rooms)), ADJACENCY_FLOOR)
+        listed: set[tuple[str, str]] = set()
+        for a, row in table.items():
+            if a not in index:
+                raise ValueError(f"room_room.{a}: unknown room")
+            if not isinstance(row, Mapping):
+                raise ValueError(f"room_room.{a}: expected an object of room: strength")
+            for b, value in row.items():
+                field = f"room_room.{a}.{b}"
+                if b not in index:
+                    raise ValueError(f"{field}: unknown room")
+                if b == a:
+                    raise ValueError(f"{field}: a room paired with itself")
+                if (b, a) in listed:
+                    raise ValueError(f"{field}: duplicates room_room.{b}.{a}")
+                _check_unit(field, value)
+                listed.add((a, b))
+                out[index[a], index[b]] = out[index[b], index[a]] = float(value)
+        return out
 
     # --- lookups -------------------------------------------------------------------------
 
@@ -481,6 +517,12 @@ class Knowledge:
                 for room, p in posterior.items()
             }
         return posterior
+
+    def next_room_posterior(self, posterior: Mapping[str, float]) -> dict[str, float]:
+        """P(type of a room next to it) for a room whose type has ``posterior`` (a
+        distribution over ``rooms``, as :meth:`room_posterior` gives): module docstring."""
+        p = np.array([posterior.get(room, 0.0) for room in self.rooms])
+        return dict(zip(self.rooms, (p @ self._next_room).tolist(), strict=True))
 
 
 def _count(items: Iterable[str]) -> dict[str, int]:

@@ -24,7 +24,10 @@ with no vision model offline, a caption or verdict rests on the objects and text
   target names, and capped at :data:`INFERRED_CAP`. A description with no recognised object
   or room scores the target's mean typicality over room types (the same expectation under
   a uniform posterior; 1/number of room types for a room-only target). A target naming no
-  known object or room scores :data:`NEUTRAL` everywhere.
+  known object or room scores :data:`NEUTRAL` everywhere. "A room next to D" (:data:`NEXT_ROOM`,
+  what the planner asks for the unexplored space past a region's frontiers) scores the
+  target's typicality expected under :meth:`Knowledge.next_room_posterior` of D's room
+  posterior: what D holds is not in that room, so D's mentions do not count.
 - ``verify``: the head categories must agree (a kind of the target counts, at lower
   confidence); a colour stated on both that differs means no match; related objects and the
   room the target states raise confidence when the description has them and lower it a
@@ -41,6 +44,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import time
 from dataclasses import dataclass
 
@@ -73,6 +77,8 @@ INFERRED_CAP = 0.85         # priors inferred from the room stay below mentions
 NEAR_WEIGHT = 0.5           # how much "usually near" evidence can raise an inferred prior
 STATED_ROOM_WEIGHT = 0.6    # weight of a room the target names ("... in the kitchen")
 NEUTRAL = 0.5               # prior for a target the knowledge cannot read
+NEXT_ROOM = re.compile(r"^\s*(?:an?|the)\s+(?:room|space)\s+(?:next to|beside|adjacent to|off)"
+                       r"\s+(.+)$", re.IGNORECASE | re.DOTALL)
 HASH_DIMS = 64
 _ROOM_SPREAD = 0.7          # embedding: weight of an object's rooms / a room's objects
 _NEAR_SPREAD = 0.4          # embedding: weight of an object's usual neighbours
@@ -298,6 +304,9 @@ class OfflineBackend:
     def _prior_one(self, target: Parsed, candidate: PriorCandidate) -> PriorScore:
         kn = self.knowledge
         head, room = target.head, target.room
+        next_to = NEXT_ROOM.match(candidate.description)
+        if next_to is not None:
+            return self._next_room(target, candidate.id, next_to.group(1))
         d = kn.parse(candidate.description)
         if d.empty:
             if head is None:
@@ -333,6 +342,28 @@ class OfflineBackend:
             notes.append(f"target in {kn.display(room)}, {posterior[room]:.2f} here")
         score = max(0.0, min(INFERRED_CAP, score))
         return PriorScore(id=candidate.id, score=round(score, 4), reason="; ".join(notes))
+
+    def _next_room(self, target: Parsed, candidate_id: str, described: str) -> PriorScore:
+        """The prior of a room next to the room ``described`` (module docstring)."""
+        kn = self.knowledge
+        d = kn.parse(described)
+        here = kn.room_posterior(d.objects, d.rooms)
+        there = kn.next_room_posterior(here)
+        best_here = max(here, key=here.__getitem__)
+        best_there = max(there, key=there.__getitem__)
+        notes = [f"next to {kn.display(best_here)} {here[best_here]:.2f}: most likely "
+                 f"{kn.display(best_there)} {there[best_there]:.2f}"]
+        p = np.fromiter(there.values(), dtype=np.float64, count=len(there))
+        score = 0.0
+        if target.head is not None:
+            score = float(p @ kn.typicality_row(target.head.name))
+            notes.append(f"{kn.display(target.head.name)} expected {score:.2f}")
+        if target.room is not None:
+            weight = STATED_ROOM_WEIGHT if target.head is not None else 1.0
+            score = weight * there[target.room] + (1 - weight) * score
+            notes.append(f"target in {kn.display(target.room)}, {there[target.room]:.2f} there")
+        score = max(0.0, min(INFERRED_CAP, score))
+        return PriorScore(id=candidate_id, score=round(score, 4), reason="; ".join(notes))
 
     def _mention_score(self, head: ObjectRef, d: Parsed) -> tuple[float, str] | None:
         """Score and reason when the description mentions the target or a generic of it."""
