@@ -388,3 +388,53 @@ def test_belief_rollouts_keep_the_search_s_answers(seed: int) -> None:
     sim = star_sim([2.0, 25.0, 30.0, 28.0])
     assert POUCT(sim, horizon=3, num_sims=1000, seed=seed,
                  rollout="belief").plan([0.9, 0.04, 0.03, 0.03]).action == "n0"
+
+
+# --- a simulator that can be surprised (issue 23) -------------------------------------------
+
+
+def test_a_visit_finds_the_target_with_its_find_probability_and_pays_its_search() -> None:
+    nodes = ["agent", "n0", "n1"]
+    cost = shortest_path_costs(nodes, [("agent", "n0", 2.0), ("agent", "n1", 4.0)])
+    sim = GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], lam=0.1,
+                   find=[0.25, 1.0], search_cost=[3.0, 0.0])
+    start = sim.sample_state([1.0, 0.0], random.Random(0))          # the target is n0
+    rng = random.Random(7)
+    outcomes = [sim.step(start, 0, rng) for _ in range(4000)]
+    found = [o for _, o, _ in outcomes if o == Observation.FOUND]
+    assert len(found) / len(outcomes) == pytest.approx(0.25, abs=0.02)
+    rewards = {round(r, 9) for _, _, r in outcomes}
+    assert rewards == {round(10.0 - 0.1 * (2.0 + 3.0), 9), round(-0.1 * (2.0 + 3.0), 9)}
+    missed = next(s for s, o, _ in outcomes if o == Observation.NOT_FOUND)
+    assert not missed.done and missed.target == 0 and missed.visited == 1   # still there
+    with pytest.raises(ValueError, match="an rng is needed"):
+        sim.step(start, 0)
+    assert sim.step(start, 1)[1] == Observation.NOT_FOUND                   # not n1
+    with pytest.raises(ValueError, match="find: each must be in"):
+        GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], find=[0.0, 1.0])
+    with pytest.raises(ValueError, match="search_cost: needs 2 entries"):
+        GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], search_cost=[1.0])
+
+
+def test_the_greedy_ablation_weighs_the_find_probability_and_the_search() -> None:
+    nodes = ["agent", "n0", "n1"]
+    cost = shortest_path_costs(nodes, [("agent", "n0", 2.0), ("agent", "n1", 4.0)])
+    sim = GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], lam=0.1,
+                   find=[0.25, 0.8], search_cost=[3.0, 1.0])
+    q = POUCT(sim, horizon=0).plan([0.6, 0.4]).q
+    # b·q·R_succ − λ(c_move + c_search): 0.6·0.25·10 − 0.5 = 1.0; 0.4·0.8·10 − 0.5 = 2.7
+    assert q == pytest.approx({"n0": 1.0, "n1": 2.7})
+
+
+def test_the_search_learns_that_a_node_may_have_to_be_searched_twice() -> None:
+    """The target is surely at n0, which a look finds only a third of the time: with the
+    search on, POUCT values looking at n0 by the chance of finding it there, and a second
+    look (revisits allowed) is worth more than going to n1, where nothing is."""
+    nodes = ["agent", "n0", "n1"]
+    cost = shortest_path_costs(nodes, [("agent", "n0", 1.0), ("agent", "n1", 1.0),
+                                       ("n0", "n1", 1.0)])
+    sim = GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], find=[1 / 3, 1.0])
+    result = POUCT(sim, horizon=2, num_sims=3000, seed=3).plan([1.0, 0.0])
+    assert result.action == "n0"
+    # Q(n0) ≈ −0.1 + 10/3 + γ·(2/3)·(10/3 − 0.0) ≈ 3.23 + 2.11: far from the certain 9.9
+    assert 4.0 < result.q["n0"] < 6.5

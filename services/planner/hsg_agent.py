@@ -24,6 +24,15 @@ collision handling) with this chooser of the next frontier, Alg. 1:
    The choice is kept until its frontiers are used up or ``redecide_every`` steps passed
    (:class:`~services.planner.graph_choice.Commitment`, shared with greedy-semantic).
 
+Under ``unexplored="nodes"`` (issue 23), steps 1-3 are instead :mod:`.node_levels`': r_u
+is one node per opening out of each region (:mod:`.openings`), with the gateway's prior of
+"a room next to" that region; explored regions and zones weigh their prior by the chance
+the target is there unseen; a visit finds the target with a probability, not surely
+(:class:`~services.planner.hsg_sim.GraphSim`'s ``find``) and pays for searching the node;
+the zone level has a reachable z_u (Alg. 1's visit(r*)). With ``replan="events"`` a
+decision is made when the choice's frontiers are used up or the graph's regions or zones
+change, at most ``replan_cap_steps`` apart.
+
 Without a graph yet (the first steps), it explores like the frontier agent.
 """
 
@@ -50,10 +59,12 @@ from services.planner.graph_choice import (
 from services.planner.graph_view import GraphView
 from services.planner.hsg_sim import GraphSim, add_virtual_node
 from services.planner.map_state import MapState
+from services.planner.node_levels import Levels
 from services.planner.pouct import POUCT, ROLLOUTS, LevelProblem, hierarchical_select
 
 AGENT = "agent"
-UNEXPLORED_RULES = ("prior", "tour", "lookahead")
+UNEXPLORED_RULES = ("prior", "tour", "lookahead", "nodes")
+REPLAN_RULES = ("steps", "events")
 log = logging.getLogger(__name__)
 
 
@@ -72,11 +83,20 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     # "tour" = the tour of every frontier, Alg. 1's global frontier tour (docs/BENCHMARKS.md
     # has both on the 240-episode set: prior 85.8 % / 0.440, tour 83.3 % / 0.422);
     # "lookahead" = POUCT once more, over the frontiers grouped by the zone they border
-    # (:meth:`Hsg._lookahead`; experimental, see docs/BENCHMARKS.md)
+    # (:meth:`Hsg._lookahead`; experimental, see docs/BENCHMARKS.md);
+    # "nodes" = issue 23's model: unexplored space as nodes, one per opening, a simulator
+    # that can be surprised (:mod:`.openings`, :mod:`.node_levels`)
     unexplored: str = "prior"
     unexplored_margin: float = GREEDY_TIE_MARGIN  # greedy-semantic's ties, one concept
     rollout: str = "uniform"         # POUCT's rollout policy: "uniform" (the paper's) |
     #                                  "belief" (∝ b / cost, no revisits; pouct.py)
+    recall: float = 0.7              # "nodes": the detector's recall ρ on a look
+    opening_link_m: float = 2.0      # "nodes": frontiers this close are one opening
+    # when to decide again: "steps" = every planner.graph.redecide_every steps (or when the
+    # choice's frontiers are used up); "events" = when they are used up or the graph's
+    # regions or zones change, at least every replan_cap_steps
+    replan: str = "steps"
+    replan_cap_steps: int = 50
 
     def __post_init__(self) -> None:
         if self.horizon < 0 or self.levels not in (1, 2) or self.num_sims < 1:
@@ -91,6 +111,13 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
         if not 0 < self.gamma <= 1 or self.lam < 0:
             raise ValueError("0 < gamma <= 1 and lam >= 0 are required, "
                              f"got {self.gamma}, {self.lam}")
+        if not 0 < self.recall <= 1 or self.opening_link_m < 0:
+            raise ValueError("0 < recall <= 1 and opening_link_m >= 0 are required, "
+                             f"got {self.recall}, {self.opening_link_m}")
+        if self.replan not in REPLAN_RULES or self.replan_cap_steps < 1:
+            raise ValueError(f"replan: must be {', '.join(REPLAN_RULES)} with "
+                             f"replan_cap_steps >= 1, got '{self.replan}', "
+                             f"{self.replan_cap_steps}")
 
 
 class Hsg:
@@ -101,11 +128,15 @@ class Hsg:
         self.hs = settings or HsgSettings()
         graph = graph or GraphChoiceSettings()
         self.seed = seed
-        self.knowledge = GraphKnowledge(graph)
-        self.commitment = Commitment(graph.redecide_every, seed)
+        self.knowledge = GraphKnowledge(graph, beyond=self.hs.unexplored == "nodes")
+        events = self.hs.replan == "events"
+        self.commitment = Commitment(self.hs.replan_cap_steps if events else
+                                     graph.redecide_every, seed)
+        # Under "events" the follower asks at every step, so that an event is seen when it
+        # happens; the commitment keeps the choice until one (its frontiers in tour order).
+        # Under "steps" it asks when the frontier it walks to is done, as before.
+        self.replans_every_step = events
         self.reset(Task(""))
-
-    replans_every_step = False
 
     def observe(self, state: MapState) -> None:
         """Nothing to keep per step: the graph and priors come through :attr:`knowledge`."""
@@ -118,6 +149,7 @@ class Hsg:
         # frontier it set out for the one greedy-semantic's rule picks from the same
         # frontiers, map and priors
         self.as_greedy: collections.Counter[str] = collections.Counter()
+        self._decided_graph: tuple | None = None   # the graph's nodes at the last decision
 
     @property
     def choice(self) -> tuple[str, str | None] | None:
@@ -129,9 +161,15 @@ class Hsg:
 
     def choose(self, state: MapState, candidates: list[Frontier],
                from_agent: np.ndarray) -> Frontier | None:
-        if self.knowledge.view is None:   # no graph yet (the first steps)
+        view = self.knowledge.view
+        if view is None:   # no graph yet (the first steps)
             return nearest_frontier(state, candidates, from_agent)
+        nodes = tuple(sorted(n.id for n in view.graph.nodes if n.layer != "object"))
+        if self.hs.replan == "events" and nodes != self._decided_graph:
+            self.commitment.expire()      # regions or zones came or went: decide again
         best, decided = self.commitment.next(state, candidates, from_agent, self.pick)
+        if decided:
+            self._decided_graph = nodes
         if best is not None and decided:
             greedy = self.knowledge.greedy_pick(state, candidates, from_agent)
             same = greedy is not None and greedy.id == best.id
@@ -152,6 +190,8 @@ class Hsg:
         candidates = reachable(state, candidates, from_agent)
         if not candidates:
             return None
+        if self.hs.unexplored == "nodes":
+            return self._pick_nodes(state, view, candidates, from_agent)
         by_region, _ = view.frontiers_by_node(candidates, "region")
         outside = list(candidates)    # r_u: the global frontier tour (module docstring)
         level = self._level(state, view, [n.id for n in view.layer("region")], by_region,
@@ -182,6 +222,18 @@ class Hsg:
         else:
             chosen = view.frontiers_by_node(candidates, "zone")[0].get(node, [])
         return Choice(kind, node, chosen)
+
+    def _pick_nodes(self, state: MapState, view: GraphView, candidates: list[Frontier],
+                    from_agent: np.ndarray) -> Choice | None:
+        """Alg. 1 with unexplored space as nodes (:mod:`.node_levels`)."""
+        levels = Levels(state, view, self.knowledge, candidates, from_agent, self.target,
+                        self.hs, self.seed)
+        region = levels.region_level()
+        if region is None:
+            return None
+        kind, node = hierarchical_select(
+            region, levels.zone_level if self.hs.levels == 2 else lambda _: None)
+        return Choice(kind, node, levels.frontiers[node if node is not None else UNEXPLORED])
 
     def _most_promising(self, view: GraphView, candidates: list[Frontier]) -> list[Frontier]:
         """The frontiers whose value is within ``unexplored_margin`` of the best: where

@@ -9,12 +9,18 @@ The model that the POUCT planner (``services.planner.pouct``) searches:
   :meth:`GraphSim.sample_state`), the nodes visited in this simulation and whether the
   target has been found.
 * **Action** a = visit(node) for one of the action nodes: the agent moves to that node.
-* **Observation** o ∈ {found, not_found}: found iff the visited node is the target. The
-  target does not move, so revisiting a node already visited (and not found) in the same
-  simulation is allowed but always yields not_found.
-* **Reward** (Eq. 8): u(o, s, a) = R(o) − λ·c_move(s, a) with R(found) = R_succ,
-  R(not_found) = 0 and c_move the shortest-path length from the agent's node to the goal.
-  A simulated episode ends on found (or at the planner's horizon H).
+* **Observation** o ∈ {found, not_found}. A visit of the hypothesised target node finds it
+  with probability q(a) (``find``; issue 23's "a simulator that can be surprised": how much
+  of the node is unobserved and the detector's recall, :mod:`.openings`), a visit of any
+  other node never does. The target does not move: a node visited without finding it may
+  be visited again, and finds it with q(a) again (the detector's errors are its own).
+  With every q = 1 (the default) found is "the visited node is the target", deterministic,
+  as in the paper's simulator; the RNG is only drawn for q < 1.
+* **Reward** (Eq. 8): u(o, s, a) = R(o) − λ·(c_move(s, a) + c_search(a)) with
+  R(found) = R_succ, R(not_found) = 0, c_move the shortest-path length from the agent's
+  node to the goal, and c_search(a) (``search_cost``, default 0) what searching inside the
+  node costs (the tour through its frontiers). A simulated episode ends on found (or at
+  the planner's horizon H).
 
 Virtual nodes (the hierarchy's r_u "unexplored space" and z_u, paper Alg. 1) are ordinary
 nodes of the cost matrix: :func:`add_virtual_node` appends one, with the travel cost from
@@ -103,8 +109,9 @@ class GraphSim:
     ``nodes``: ids of all nodes, ``cost``: their symmetric travel-cost matrix (metres,
     ``inf`` = unreachable), ``agent``: the node the agent is at, ``actions``: the nodes that
     may be visited (default: all), ``r_succ``: R_succ, ``lam``: λ per metre, ``revisit``:
-    whether an action node already visited in the simulation stays a legal action (it then
-    yields not_found); with ``False`` it is dropped from the legal actions.
+    whether an action node already visited in the simulation stays a legal action; with
+    ``False`` it is dropped from the legal actions. ``find`` (q per action, in (0, 1]) and
+    ``search_cost`` (metres per action, >= 0): the module docstring; None: 1 and 0.
     """
 
     def __init__(
@@ -117,6 +124,8 @@ class GraphSim:
         r_succ: float = 10.0,
         lam: float = 0.1,
         revisit: bool = True,
+        find: Sequence[float] | None = None,
+        search_cost: Sequence[float] | None = None,
     ) -> None:
         self.nodes = list(nodes)
         self._index = {node: i for i, node in enumerate(self.nodes)}
@@ -139,11 +148,27 @@ class GraphSim:
         self.r_succ = float(r_succ)
         self.lam = float(lam)
         self.revisit = revisit
+        self.find = self._per_action("find", find, 1.0)
+        if not all(0.0 < q <= 1.0 for q in self.find):
+            raise ValueError(f"find: each must be in (0, 1], got {self.find}")
+        self.search_cost = self._per_action("search_cost", search_cost, 0.0)
+        if not all(0.0 <= c < np.inf for c in self.search_cost):
+            raise ValueError(f"search_cost: each must be finite and >= 0, got {self.search_cost}")
+        self._certain = all(q >= 1.0 for q in self.find)
         self._cost = matrix.tolist()  # nested lists: fast scalar access in step()
         self._reachable = [
             tuple(a for a, node in enumerate(self._action_node) if np.isfinite(matrix[i, node]))
             for i in range(n)
         ]
+
+    def _per_action(self, name: str, values: Sequence[float] | None, default: float
+                    ) -> list[float]:
+        if values is None:
+            return [default] * len(self.actions)
+        out = [float(v) for v in values]
+        if len(out) != len(self.actions):
+            raise ValueError(f"{name}: needs {len(self.actions)} entries, got {len(out)}")
+        return out
 
     @property
     def num_actions(self) -> int:
@@ -158,6 +183,10 @@ class GraphSim:
     def move_cost(self, agent: int, action: int) -> float:
         """c_move: the shortest-path length from node ``agent`` to action ``action``'s node."""
         return self._cost[agent][self._action_node[action]]
+
+    def visit_cost(self, agent: int, action: int) -> float:
+        """c_move + c_search: what a visit of ``action`` from node ``agent`` costs (m)."""
+        return self._cost[agent][self._action_node[action]] + self.search_cost[action]
 
     def normalise_belief(self, belief: Sequence[float]) -> list[float]:
         """Check a belief (one weight per action, >= 0, positive sum); return it summing to 1."""
@@ -183,12 +212,19 @@ class GraphSim:
             return reachable
         return tuple(a for a in reachable if not state.visited >> a & 1)
 
-    def step(self, state: State, action: int) -> tuple[State, Observation, float]:
-        """One macro-action visit(node): (s', o, u(o, s, a)) per Eq. 8. Deterministic."""
+    def step(self, state: State, action: int, rng: random.Random | None = None
+             ) -> tuple[State, Observation, float]:
+        """One macro-action visit(node): (s', o, u(o, s, a)) per Eq. 8. Deterministic when
+        every q is 1; otherwise found is drawn from ``rng`` (required then)."""
         if state.done:
             raise ValueError("the simulated episode is over (target found)")
         node = self._action_node[action]
         found = action == state.target
-        reward = (self.r_succ if found else 0.0) - self.lam * self._cost[state.agent][node]
+        if found and not self._certain:
+            if rng is None:
+                raise ValueError("step: an rng is needed where find < 1")
+            found = rng.random() < self.find[action]
+        reward = ((self.r_succ if found else 0.0)
+                  - self.lam * (self._cost[state.agent][node] + self.search_cost[action]))
         next_state = State(node, state.target, state.visited | 1 << action, found)
         return next_state, Observation.FOUND if found else Observation.NOT_FOUND, reward

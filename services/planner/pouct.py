@@ -12,14 +12,17 @@ searched on the generative model of ``services.planner.hsg_sim`` (rewards per Eq
   rollout policy until found or depth H, and backs the discounted return Σ_k γ^k u_k up the
   visited path as running means. The rollout policy (``rollout``) is ``uniform``: a
   uniformly random legal action, revisits included (the paper's); or ``belief``: an
-  unvisited action a with probability ∝ b(a) / max(c_move(a), 1 m), no revisits (issue 23,
-  "rollouts that follow the belief").
+  unvisited action a with probability ∝ b(a)·q(a) / max(c_move(a) + c_search(a), 1 m), no
+  revisits (issue 23, "rollouts that follow the belief"; q and c_search as the simulator
+  has them, 1 and 0 by default). The simulator draws its observations from the planner's
+  RNG.
 * Q(b, a) is the mean return of the root's child a (Eq. 9); the decision is
   argmax_a Q(b, a) (Eq. 10).
 
 ``exploration_c`` defaults to R_succ, the scale of the returns (as POMCP sets c to the
 range of returns). ``horizon=0`` is the greedy ablation: no lookahead, the action with the
-largest expected immediate reward b(a)·R_succ − λ·c_move(a) (Eq. 8 in expectation over b).
+largest expected immediate reward b(a)·q(a)·R_succ − λ·(c_move(a) + c_search(a)) (Eq. 8 in
+expectation over b and the observation).
 
 :func:`hierarchical_select` is Alg. 1: POUCT at the region level over the regions plus r_u,
 then, for a region r*, at the zone level over r*'s zones plus z_u.
@@ -134,7 +137,8 @@ class POUCT:
     def _greedy(self, weights: list[float], agent: int, actions: tuple[int, ...]) -> SearchResult:
         sim = self.sim
         q = {
-            sim.actions[a]: weights[a] * sim.r_succ - sim.lam * sim.move_cost(agent, a)
+            sim.actions[a]: weights[a] * sim.find[a] * sim.r_succ
+            - sim.lam * sim.visit_cost(agent, a)
             for a in actions
         }
         return SearchResult(max(q, key=q.__getitem__), q, dict.fromkeys(q, 0), 0)
@@ -157,7 +161,7 @@ class POUCT:
         if not vnode.actions:
             return 0.0
         action = self._select(vnode)
-        next_state, obs, reward = self.sim.step(state, action)
+        next_state, obs, reward = self.sim.step(state, action, self._rng)
         qnode = vnode.children[action]
         future = 0.0
         if not next_state.done and depth + 1 < self.horizon:
@@ -180,12 +184,11 @@ class POUCT:
             action = self._rollout_action(state)
             if action is None:
                 break
-            state, _, reward = self.sim.step(state, action)
+            state, _, reward = self.sim.step(state, action, self._rng)
             total += discount * reward
             discount *= self.gamma
             depth += 1
         return total
-
 
     def _rollout_action(self, state: State) -> int | None:
         actions = self.sim.legal_actions(state)
@@ -194,8 +197,8 @@ class POUCT:
         fresh = [a for a in actions if not state.visited >> a & 1]
         if not fresh:
             return None
-        weights = [self._weights[a] / max(self.sim.move_cost(state.agent, a), 1.0)
-                   for a in fresh]
+        weights = [self._weights[a] * self.sim.find[a]
+                   / max(self.sim.visit_cost(state.agent, a), 1.0) for a in fresh]
         if sum(weights) <= 0:
             return self._rng.choice(fresh)
         return self._rng.choices(fresh, weights=weights)[0]
@@ -204,23 +207,27 @@ class POUCT:
 @dataclass(frozen=True)
 class LevelProblem:
     """One level of Alg. 1: a planner whose ``sim.actions`` include the virtual node
-    ``unexplored`` (r_u or z_u), the belief over those actions, and the agent's node."""
+    ``unexplored`` (r_u or z_u; None where a level has openings instead), the belief over
+    those actions, and the agent's node. ``openings``: actions that are nodes of unexplored
+    space of their own (:mod:`.openings`); choosing one is visit(r_u) there."""
 
     planner: POUCT
     belief: Sequence[float]
-    unexplored: str
+    unexplored: str | None
     agent_node: str | None = None
+    openings: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        if self.unexplored not in self.planner.sim.actions:
-            raise ValueError(f"{self.unexplored!r} is not an action of the level's simulator")
+        for virtual in (self.unexplored, *self.openings):
+            if virtual is not None and virtual not in self.planner.sim.actions:
+                raise ValueError(f"{virtual!r} is not an action of the level's simulator")
 
     def decide(self) -> SearchResult:
         return self.planner.plan(self.belief, self.agent_node)
 
 
 HierarchicalChoice = (
-    tuple[Literal["visit_unexplored"], None]
+    tuple[Literal["visit_unexplored"], str | None]
     | tuple[Literal["visit_region"], str]
     | tuple[Literal["visit_zone"], str]
 )
@@ -229,7 +236,9 @@ HierarchicalChoice = (
 def hierarchical_select(
     region: LevelProblem, zone_problem: Callable[[str], LevelProblem | None]
 ) -> HierarchicalChoice:
-    """Alg. 1: r* = POUCT over regions + r_u; r* = r_u -> go to the global frontier tour.
+    """Alg. 1: r* = POUCT over regions + r_u; r* = r_u -> go to the global frontier tour
+    (("visit_unexplored", None)); r* one of the level's openings -> visit it
+    (("visit_unexplored", r*)).
 
     Otherwise z* = POUCT over r*'s zones + z_u (``zone_problem(r*)``; ``None`` when r* has
     no zones yet); z* = z_u (or no zones) -> region-level search of r*, else visit z*.
@@ -237,6 +246,8 @@ def hierarchical_select(
     r_star = region.decide().action
     if r_star == region.unexplored:
         return ("visit_unexplored", None)
+    if r_star in region.openings:
+        return ("visit_unexplored", r_star)
     zones = zone_problem(r_star)
     if zones is None:
         return ("visit_region", r_star)

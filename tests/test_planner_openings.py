@@ -1,0 +1,112 @@
+"""Unexplored space as nodes (issue 23): openings, their weights, and Alg. 1's levels over
+them (services/planner/openings.py, node_levels.py)."""
+
+from __future__ import annotations
+
+import msgspec
+import pytest
+
+from hsgnav.contracts import messages as m
+from services.planner.belief import UNEXPLORED
+from services.planner.graph_view import GraphView
+from services.planner.hsg_agent import HsgSettings
+from services.planner.node_levels import Levels
+from services.planner.openings import (
+    chain_length,
+    find_probability,
+    not_found_yet,
+    opening_evidence,
+    openings,
+    unobserved_share,
+)
+from tests.test_planner_hsg_agent import frontier, setup
+
+
+def test_openings_group_a_regions_frontiers_by_single_linkage():
+    fs = [frontier(1, 0.0, 0.0), frontier(2, 1.5, 0.0), frontier(3, 3.0, 0.0),   # a chain
+          frontier(4, 9.0, 0.0), frontier(5, 0.5, 0.5), frontier(6, 20.0, 0.0)]
+    region = {1: "r1", 2: "r1", 3: "r1", 4: "r1", 5: "r2", 6: None}
+    ops = openings(fs, lambda f: region[f.id], link_m=2.0)
+    assert [(o.id, o.region, [f.id for f in o.frontiers]) for o in ops] == [
+        ("u:0", None, [6]), ("u:r1:0", "r1", [1, 2, 3]), ("u:r1:1", "r1", [4]),
+        ("u:r2:0", "r2", [5])]
+    assert ops[1].gain_cells == 3 * 800.0
+    assert openings(list(reversed(fs)), lambda f: region[f.id], 2.0) == ops
+
+
+def test_the_weights_of_explored_and_unexplored_nodes_by_hand():
+    assert opening_evidence(300.0, 300.0) == pytest.approx(0.5)
+    assert opening_evidence(0.0, 300.0) == 0.0
+    # 400 cells of IG beside 1 m² = 400 cells of 5 cm: half the node is unobserved
+    assert unobserved_share(400.0, 1.0, 0.05) == pytest.approx(0.5)
+    assert not_found_yet(0.5, 0.8) == pytest.approx(0.5 + 0.5 * 0.2)
+    assert find_probability(0.5, 0.8) == pytest.approx(0.8 * 0.5 / 0.6)
+    assert find_probability(1.0, 0.8) == pytest.approx(0.8)        # nothing seen yet: ρ
+    assert find_probability(0.0, 0.8) == 0.0                       # all seen: no new look
+    assert chain_length([(0.0, 0.0), (3.0, 0.0), (1.0, 0.0)]) == pytest.approx(3.0)
+    assert chain_length([(0.0, 0.0)]) == 0.0
+
+
+NODES = HsgSettings(unexplored="nodes")
+
+
+def test_a_toilet_is_sought_past_the_bedrooms_door_not_in_the_bedroom():
+    """Two rooms: a bedroom (the agent in it) and a living room. A toilet is in neither
+    (priors ~0.02), but the offline prior of "a room next to" the bedroom is an
+    en-suite's: the opening out of the bedroom is chosen."""
+    agent, state = setup("toilet", pose_x=4.0, hsg=NODES)
+    agent.act(state)
+    kind, node = agent.chooser.choice
+    assert kind == "visit_unexplored" and node.startswith("u:")
+    view = agent.knowledge.view
+    region = node.split(":")[1]
+    assert "bed" in view.nodes[region].description
+    assert agent.m.frontier_id == 1                       # the bedroom's frontier
+
+
+def test_the_levels_hold_regions_openings_and_the_zone_levels_z_u():
+    agent, state = setup("armchair", pose_x=4.0, hsg=NODES)
+    knowledge, view = agent.knowledge, agent.knowledge.view
+    levels = Levels(state, view, knowledge, state.frontiers, agent._from_agent(state),
+                    "armchair", NODES, seed=0)
+    region = levels.region_level()
+    actions = region.planner.sim.actions
+    regions = [a for a in actions if not a.startswith("u:")]
+    assert region.unexplored is None and set(region.openings) == set(actions) - set(regions)
+    assert sum(len(levels.frontiers[r]) for r in regions) == len(state.frontiers)
+    assert all(0 < q <= NODES.recall for q in region.planner.sim.find)
+    zones = levels.zone_level(regions[0])
+    assert zones.unexplored == UNEXPLORED and UNEXPLORED in zones.planner.sim.actions
+    assert levels.frontiers[UNEXPLORED] == levels.frontiers[regions[0]]   # visit(r*)
+
+
+def test_replanning_on_events_decides_again_when_the_graphs_nodes_change():
+    agent, state = setup("armchair", pose_x=4.0,
+                         hsg=HsgSettings(unexplored="nodes", replan="events"))
+    chooser = agent.chooser
+    agent.act(state)
+    assert sum(chooser.commitment.counts.values()) == 1
+    state.step += 1
+    agent.act(state)
+    assert sum(chooser.commitment.counts.values()) == 1      # nothing changed: kept
+    graph = agent.knowledge.view.graph
+    region = next(n for n in graph.nodes if n.layer == "region")
+    new = msgspec.structs.replace(region, id="r99", children=[])
+    agent.knowledge.set_graph(GraphView(msgspec.structs.replace(
+        graph, nodes=[*graph.nodes, new])))
+    state.step += 1
+    agent.act(state)
+    assert sum(chooser.commitment.counts.values()) == 2      # a region came: decided again
+    with pytest.raises(ValueError, match="replan: must be steps, events"):
+        HsgSettings(replan="often")
+
+
+def test_the_nodes_model_is_deterministic():
+    first, state = setup("toilet", pose_x=6.0, hsg=NODES)
+    second, state2 = setup("toilet", pose_x=6.0, hsg=NODES)
+    assert first.act(state) == second.act(state2)
+    assert first.chooser.choice == second.chooser.choice
+
+
+def test_frontier_messages_are_the_contracts():
+    assert isinstance(frontier(1, 0.0, 0.0), m.Frontier)
