@@ -57,7 +57,14 @@ Sweep, on the same decisions: num_sims 100 / 300 / 1000, horizon 0 / 1 / 3 / 5, 
 decisions, the N functions with the largest own time.
 
     python benchmarks/bench_planner.py [--houses 6] [--seed 1] [--stages 3] [--positions 3]
-        [--repeats 5] [--quick] [--profile 0] [--cpu 0]
+        [--repeats 5] [--quick] [--profile 0] [--cpu 0] [--family hallway]
+        [--set KEY=VALUE ...]
+
+``--family``: the houses' family (``hsgnav scenes generate --family``; ``wings`` for issue
+23's 400 m² houses). ``--set``: a ``planner.hsg`` setting of the measured default (e.g.
+``--set unexplored=nodes``: issue 23's model, whose levels are timed in
+``node_levels.Levels.region_level`` / ``zone_level`` instead of ``_level``); the sweep
+varies the others from it. The priors include every region's "a room next to" one.
 
 ``--quick``: 1 house, 1 stage of each kind, 2 positions, 1 repeat (a smoke test).
 """
@@ -81,6 +88,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     ap.add_argument("--profile", type=int, default=0, metavar="N",
                     help="cProfile the default setting; print the top N functions")
     ap.add_argument("--cpu", type=int, default=0, help="core to pin to; -1: do not pin")
+    ap.add_argument("--family", default="hallway", help="the houses' family")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a planner.hsg setting of the measured default (repeatable)")
     args = ap.parse_args(argv)
     if args.quick:
         args.houses, args.stages, args.positions, args.repeats = 1, 1, 2, 1
@@ -124,8 +134,10 @@ from services.hsg.service import graph_message  # noqa: E402
 from services.mapper.frontiers import FrontierTracker  # noqa: E402
 from services.mapper.occupancy import OccupancyMap  # noqa: E402
 from services.mapper.service import frontier_msg  # noqa: E402
+from services.planner import node_levels  # noqa: E402
 from services.planner.agent import Task  # noqa: E402
 from services.planner.follower import FollowerSettings, FrontierFollower  # noqa: E402
+from services.planner.graph_choice import beyond  # noqa: E402
 from services.planner.graph_view import GraphView  # noqa: E402
 from services.planner.hsg_agent import Hsg, HsgSettings  # noqa: E402
 from services.planner.map_state import MapState  # noqa: E402
@@ -144,7 +156,13 @@ PART_NAMES = {"from_agent": "distance field (`_from_agent`)",
               "choose_other": "`_choose` other (grouping)",
               "tour": "tour (`_first_of_tour`)",
               "total": "**decision (sum)**"}
-DEFAULT = HsgSettings()
+
+
+def default_settings(items: list[str]) -> HsgSettings:
+    """HsgSettings with ``--set KEY=VALUE`` items (strings converted to the field types)."""
+    pairs = dict(item.split("=", 1) for item in items)
+    return msgspec.convert(pairs, HsgSettings, strict=False)
+
 SWEEP = ([("num_sims", v) for v in (100, 300, 1000)]
          + [("horizon", v) for v in (0, 1, 3, 5)]
          + [("levels", v) for v in (1, 2)])
@@ -331,6 +349,7 @@ def house_cases(scene: Scene, house_index: int, args: argparse.Namespace,
         view = GraphView(graph_message(scene.id, hsg, 1, 0.0, 0))
         descriptions = [n.description for n in view.graph.nodes
                         if n.layer in ("region", "zone")]
+        descriptions += [beyond(n.description) for n in view.layer("region")]
         frontiers = frontiers_of(states)
         probe = map_state(scene.id, step, states, cell, (0.0, 0.0, 0.0), frontiers)
         known_m2 = float(np.count_nonzero(states != UNKNOWN)) * cell * cell
@@ -363,12 +382,28 @@ def decide(case: Case, settings: HsgSettings) -> Timing:
     agent.knowledge.set_graph(case.view)
     agent.knowledge.priors = dict(case.priors)
     out = Timing()
+    if settings.unexplored == "nodes":
+        levels = node_levels.Levels
+        originals = (levels.region_level, levels.zone_level)
+        levels.region_level = _timed(originals[0], "region", out)
+        levels.zone_level = _timed(originals[1], "zone", out)
+        try:
+            return _decide(case, agent, chooser, out)
+        finally:
+            levels.region_level, levels.zone_level = originals
     level = chooser._level
+    chooser._level = lambda *a, seed_offset, **kw: _timed(
+        level, "region" if seed_offset == 0 else "zone", out)(*a, seed_offset=seed_offset, **kw)
+    return _decide(case, agent, chooser, out)
 
-    def timed_level(*a, seed_offset: int, **kw):
-        name = "region" if seed_offset == 0 else "zone"
+
+def _timed(make_level, name: str, out: Timing):
+    """``make_level`` (it returns a LevelProblem or None) timed into ``out.parts``: its
+    own time as ``{name}_build``, its planner's ``plan`` as ``{name}_pouct``."""
+
+    def timed_level(*a, **kw):
         t0 = time.perf_counter()
-        problem = level(*a, seed_offset=seed_offset, **kw)
+        problem = make_level(*a, **kw)
         out.parts[f"{name}_build"] += (time.perf_counter() - t0) * 1e3
         if problem is not None:
             plan = problem.planner.plan
@@ -383,7 +418,10 @@ def decide(case: Case, settings: HsgSettings) -> Timing:
             problem.planner.plan = timed_plan
         return problem
 
-    chooser._level = timed_level
+    return timed_level
+
+
+def _decide(case: Case, agent: FrontierFollower, chooser: Hsg, out: Timing) -> Timing:
     state, candidates = case.state, case.candidates
     t0 = time.perf_counter()
     from_agent = agent._from_agent(state)
@@ -415,8 +453,9 @@ def run_setting(cases: list[Case], settings: HsgSettings, repeats: int
     return result
 
 
-def settings_for(name: str | None = None, value: int | None = None) -> HsgSettings:
-    return DEFAULT if name is None else msgspec.structs.replace(DEFAULT, **{name: value})
+def settings_for(base: HsgSettings, name: str | None = None, value: int | None = None
+                 ) -> HsgSettings:
+    return base if name is None else msgspec.structs.replace(base, **{name: value})
 
 
 # -- tables -----------------------------------------------------------------------------
@@ -489,8 +528,7 @@ def sweep_table(rows: list[tuple[str, list[Timing]]]) -> None:
     print()
 
 
-def profile(cases: list[Case], top: int) -> None:
-    settings = settings_for()
+def profile(cases: list[Case], top: int, settings: HsgSettings) -> None:
     prof = cProfile.Profile()
     prof.enable()
     for case in cases:
@@ -514,31 +552,35 @@ def profile(cases: list[Case], top: int) -> None:
 def main(args: argparse.Namespace) -> None:
     t0 = time.perf_counter()
     load0 = os.getloadavg()
+    base = default_settings(args.set)
     embedder, priors = Embedder(), Priors()
     cases: list[Case] = []
-    for i, scene in enumerate(generate_houses(args.houses, args.seed)):
+    for i, scene in enumerate(generate_houses(args.houses, args.seed, family=args.family)):
         cases.extend(house_cases(scene, i, args, embedder, priors))
     cases = [c for c in cases if c.candidates]
     t_inputs = time.perf_counter() - t0
     for case in cases[:2]:
-        decide(case, settings_for())  # warm-up (first calls, caches), not timed
-    default = run_setting(cases, settings_for(), args.repeats)
+        decide(case, base)  # warm-up (first calls, caches), not timed
+    default = run_setting(cases, base, args.repeats)
     rows = []
     for name, value in SWEEP:
-        is_default = getattr(DEFAULT, name) == value
-        timings = default if is_default else run_setting(cases, settings_for(name, value),
+        is_default = getattr(base, name) == value
+        timings = default if is_default else run_setting(cases, settings_for(base, name, value),
                                                          args.repeats)
         rows.append((f"{name} = {value}{' (default)' if is_default else ''}", timings))
     pinned = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else "?"
+    changed = {k: v for k, v in msgspec.structs.asdict(base).items()
+               if v != getattr(HsgSettings(), k)}
     print(f"bench_planner: {len(cases)} decisions on {args.houses} houses "
-          f"(generate_houses({args.houses}, seed={args.seed})), {args.stages} stages x "
+          f"(generate_houses({args.houses}, seed={args.seed}, family={args.family!r})), "
+          f"default {changed or 'HsgSettings()'}, {args.stages} stages x "
           f"{args.positions} positions, {args.repeats} repeats; cpus {pinned} of "
           f"{os.cpu_count()}; inputs {t_inputs:.0f} s, total "
           f"{time.perf_counter() - t0:.0f} s; load average {load0[0]:.2f} at start, "
           f"{os.getloadavg()[0]:.2f} at end\n")
     print("Inputs:\n")
     sizes_table(cases)
-    d = DEFAULT
+    d = base
     print(f"One re-decision at the defaults (horizon {d.horizon}, num_sims {d.num_sims}, "
           f"levels {d.levels}):\n")
     parts_table(default)
@@ -547,7 +589,7 @@ def main(args: argparse.Namespace) -> None:
     print("Sweep (the other settings at their defaults):\n")
     sweep_table(rows)
     if args.profile:
-        profile(cases, args.profile)
+        profile(cases, args.profile, base)
 
 
 if __name__ == "__main__":

@@ -8,6 +8,7 @@ import re
 import sys
 from pathlib import Path
 
+import msgspec
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -65,3 +66,18 @@ def test_quick_run_prints_every_table(bench, capsys):
         "levels = 1", "levels = 2 (default)"]
     assert all(row[-1].endswith("/4") for row in sweep)
     assert sweep[7][-1] == "0/4"          # levels = 1: no zone level
+
+
+def test_quick_run_of_the_nodes_model_times_its_levels(bench, capsys):
+    """``--set unexplored=nodes``: issue 23's levels (node_levels.Levels) are the timed
+    ones; the header names the setting and the houses' family."""
+    bench.main(bench.parse_args(["--quick", "--set", "unexplored=nodes", "--set",
+                                 "rollout=belief", "--family", "suites"]))
+    out = capsys.readouterr().out
+    header = out.splitlines()[0]
+    assert "family='suites')), default {" in header
+    assert "'unexplored': 'nodes'" in header and "'rollout': 'belief'" in header
+    parts = {row[0]: float(row[1]) for row in table_rows(out, "| part |")}
+    assert parts["region level: POUCT"] > 0 and parts["region level: belief + costs"] > 0
+    with pytest.raises(msgspec.ValidationError):
+        bench.default_settings(["unexplored=everything"])
