@@ -411,7 +411,9 @@ def test_a_visit_finds_the_target_with_its_find_probability_and_pays_its_search(
         sim.step(start, 0)
     assert sim.step(start, 1)[1] == Observation.NOT_FOUND                   # not n1
     with pytest.raises(ValueError, match="find: each must be in"):
-        GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], find=[0.0, 1.0])
+        GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], find=[1.5, 1.0])
+    never = GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], find=[0.0, 1.0])
+    assert all(never.step(start, 0, rng)[1] == Observation.NOT_FOUND for _ in range(50))
     with pytest.raises(ValueError, match="search_cost: needs 2 entries"):
         GraphSim(nodes, cost, agent="agent", actions=["n0", "n1"], search_cost=[1.0])
 

@@ -110,8 +110,9 @@ class GraphSim:
     ``inf`` = unreachable), ``agent``: the node the agent is at, ``actions``: the nodes that
     may be visited (default: all), ``r_succ``: R_succ, ``lam``: λ per metre, ``revisit``:
     whether an action node already visited in the simulation stays a legal action; with
-    ``False`` it is dropped from the legal actions. ``find`` (q per action, in (0, 1]) and
-    ``search_cost`` (metres per action, >= 0): the module docstring; None: 1 and 0.
+    ``False`` it is dropped from the legal actions. ``find`` (q per action, in [0, 1]; 0: a
+    visit cannot find it there) and ``search_cost`` (metres per action, >= 0): the module
+    docstring; None: 1 and 0.
     """
 
     def __init__(
@@ -149,8 +150,8 @@ class GraphSim:
         self.lam = float(lam)
         self.revisit = revisit
         self.find = self._per_action("find", find, 1.0)
-        if not all(0.0 < q <= 1.0 for q in self.find):
-            raise ValueError(f"find: each must be in (0, 1], got {self.find}")
+        if not all(0.0 <= q <= 1.0 for q in self.find):
+            raise ValueError(f"find: each must be in [0, 1], got {self.find}")
         self.search_cost = self._per_action("search_cost", search_cost, 0.0)
         if not all(0.0 <= c < np.inf for c in self.search_cost):
             raise ValueError(f"search_cost: each must be finite and >= 0, got {self.search_cost}")
