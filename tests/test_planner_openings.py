@@ -110,3 +110,17 @@ def test_the_nodes_model_is_deterministic():
 
 def test_frontier_messages_are_the_contracts():
     assert isinstance(frontier(1, 0.0, 0.0), m.Frontier)
+
+
+def test_frontiers_that_see_nothing_new_make_nodes_a_visit_cannot_find_anything_in():
+    """Zero IG (wings houses): an explored node's unobserved share is 0, so q = 0 (its
+    weight p·(1 − ρ) stays), and an opening's evidence is 0; the levels still decide."""
+    agent, state = setup("toilet", pose_x=4.0, hsg=NODES)
+    state.frontiers = [msgspec.structs.replace(f, info_gain_cells=0) for f in state.frontiers]
+    levels = Levels(state, agent.knowledge.view, agent.knowledge, state.frontiers,
+                    agent._from_agent(state), "toilet", NODES, seed=0)
+    region = levels.region_level()
+    finds = dict(zip(region.planner.sim.actions, region.planner.sim.find, strict=True))
+    assert all(q == 0.0 for a, q in finds.items() if not a.startswith("u:"))
+    assert region.decide().action in finds
+    assert agent.act(state).reason == "explore"
