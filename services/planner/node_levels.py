@@ -9,8 +9,9 @@ r"""Alg. 1's two levels with unexplored space as nodes (issue 23; ``planner.hsg.
   prior is r*'s "a room next to" one. z* = z_u is Alg. 1's region-level search, visit(r*).
 
 Belief weights w and find probabilities q per node are :mod:`.openings`'s. Travel costs:
-the geodesic distance on M_t from the agent to a node (a region's or zone's anchor, an
-opening's nearest view point), the graph's shortest paths between regions or zones
+the geodesic distance on M_t from the agent to a node (a region's or zone's anchor, or
+its nearest frontier's view point where the anchor is out of reach; an opening's nearest
+view point), the graph's shortest paths between regions or zones
 (:meth:`GraphView.travel_costs`), and straight lines between anything and an opening's
 view points. A node's search cost is the nearest-neighbour chain through its frontiers'
 view points, from the one nearest the agent.
@@ -169,9 +170,14 @@ class Levels:
         return cost
 
     def _to_agent(self, node: _Node) -> float:
-        if node.point is not None:
-            return field_at(self.state, self.from_agent, node.point)
-        return min(self._reach[f.id] for f in node.frontiers)
+        """To a graph node's anchor, or, where the anchor is out of reach on M_t (inside
+        an obstacle's inflation), to its nearest frontier; to unexplored space's nearest
+        view point."""
+        nearest = min(self._reach[f.id] for f in node.frontiers)
+        if node.point is None:
+            return nearest
+        anchor = field_at(self.state, self.from_agent, node.point)
+        return anchor if math.isfinite(anchor) else nearest
 
     def _search_cost(self, frontiers: list[Frontier]) -> float:
         ordered = sorted(frontiers, key=lambda f: (self._reach[f.id], f.id))
