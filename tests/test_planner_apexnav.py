@@ -128,3 +128,21 @@ def test_the_fusion_filters_the_stable_label_rule_and_never_widens_it():
     strong = _seen(11, {"bed": 1.6})            # +0.8: both rules agree
     agent.target_rule.observe(strong)
     assert [o.id for o in agent.target_objects(strong)] == [7]
+
+
+def test_an_accepted_instance_stays_the_target_down_to_keep():
+    """Accepted at V_bed 0.75; a view without a bed label takes V_bed to 0.375, below
+    accept (0.45) but above keep (0.3): still the target; with keep = accept (the old
+    rule) it is dropped. A fresh instance at 0.375 is not accepted either way."""
+    for keep, still in ((0.3, [7]), (0.45, [])):
+        fusion = TargetFusion(ApexSettings(min_views=2, accept=0.45, keep=keep))
+        fusion.reset(Task("bed"))
+        for step, scores in ((10, {"bed": 0.8}), (11, {"bed": 1.5})):
+            fusion.observe(_seen(step, scores))
+        assert [o.id for o in accepted(fusion, _seen(11, {"bed": 1.5}))] == [7]
+        state = _seen(12, {"bed": 1.5})            # in view, no rise: a view without it
+        fusion.observe(state)
+        assert fusion.fused(7)["bed"] == pytest.approx(0.375)
+        assert [o.id for o in accepted(fusion, state)] == still
+    with pytest.raises(ValueError, match="keep: must be in"):
+        ApexSettings(accept=0.45, keep=0.5)

@@ -8,7 +8,10 @@ services refuse unknown ones), every process that imports
 ``services.planner.follower`` (the planner's) appends one JSON line per decision to
 ``FOLDER/decisions-<pid>.jsonl``: the episode, step, pose, decision, the frontier pursued,
 how many frontiers are candidates, looked at and unreachable, and the stall watchdog's
-state. Python imports this file at start-up because it is on ``PYTHONPATH`` under the name
+state; and, at steps where some instance's stable label is the target strongly enough
+(the follower's rule), each such instance with its label scores and, for an agent with a
+target rule (apexnav's fusion), its fused values, its views and whether the rule accepts
+it. Python imports this file at start-up because it is on ``PYTHONPATH`` under the name
 ``sitecustomize``. Nothing under ``services/`` or ``hsgnav/`` changes, so a run traced
 this way runs the same code as the runs it explains (``benchmarks/stand_in.py``). Without
 the variable, it does nothing.
@@ -41,6 +44,20 @@ def _install(folder: str) -> None:
                 "plan": len(m.plan), "anchor_steps": getattr(m, "anchor_steps", None),
                 "dead_spots": len(getattr(m, "dead_spots", ())),
                 "collided": state.collided}
+        stable = [o for o in state.objects.values()
+                  if o.label == self.target
+                  and o.label_scores.get(o.label, 0.0) >= self.s.min_target_score
+                  and o.label_confidence >= self.s.min_target_confidence]
+        if stable:
+            rule = self.target_rule
+            accepted = {o.id for o in (rule.targets(state, stable) if rule else stable)}
+            fused = getattr(rule, "_fused", {})
+            line["targets"] = [
+                {"id": o.id, "scores": {k: round(v, 3) for k, v in o.label_scores.items()},
+                 "accepted": o.id in accepted,
+                 **({"fused": {k: round(v, 3) for k, v in fused[o.id][0].items()},
+                     "views": fused[o.id][2]} if o.id in fused else {})}
+                for o in stable]
         with open(path, "a", encoding="utf-8") as out:
             out.write(json.dumps(line) + "\n")
         return decision

@@ -28,7 +28,11 @@ An instance the follower's stable-label rule accepts (its accumulated label is t
 strongly enough: the same evidence every agent needs) is the target only when, moreover,
 V_target ≥ accept, V_target > V_ℓ for every similar ℓ and it was seen in at least
 ``min_views`` views: the fusion is a filter before an instance is accepted, as in ApexNav,
-not a looser rule of its own. ``similar`` stands for ApexNav's list of
+not a looser rule of its own. An instance once accepted stays the target while
+V_target ≥ ``keep`` (and above every similar label's): the views of an approach often show
+an instance without a label for it (close, partly out of the frame), and with ``keep`` =
+``accept`` a few of them turn the agent away from the target it was walking to
+(hallway_0000_ep003, docs/BENCHMARKS.md, session 18). ``similar`` stands for ApexNav's list of
 objects an LLM names as easily confused with the target: a commonsense table written for
 hsgnav (:data:`SIMILAR`; not read from the detector or the houses), overridable per run.
 
@@ -67,6 +71,7 @@ class ApexSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
     sigma_min: float = 0.030       # below this spread (and ratio), explore geometrically
     ratio_min: float = 1.2         # max/mean of the frontiers' values
     accept: float = 0.45           # fused target value an instance needs
+    keep: float = 0.45             # ... and, once accepted, keeps it the target (<= accept)
     min_views: int = 2
     similar: dict[str, list[str]] = {}   # per target, replaces SIMILAR's list
 
@@ -77,6 +82,8 @@ class ApexSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
                              f"{self.accept}")
         if self.min_views < 1:
             raise ValueError(f"min_views: must be >= 1, got {self.min_views}")
+        if not 0 <= self.keep <= self.accept:
+            raise ValueError(f"keep: must be in [0, accept = {self.accept}], got {self.keep}")
 
 
 def mode(values: list[float], sigma_min: float, ratio_min: float) -> str:
@@ -141,6 +148,7 @@ class TargetFusion:
         self.labels = (target, *self.s.similar.get(target, SIMILAR.get(target, ())))
         self._scores: dict[int, dict[str, float]] = {}   # instance -> label_scores then
         self._fused: dict[int, tuple[dict[str, float], float, int]] = {}   # V, C, views
+        self._accepted: set[int] = set()    # instances accepted once (``keep`` applies)
 
     def observe(self, state: MapState) -> None:
         pose = state.pose
@@ -170,6 +178,7 @@ class TargetFusion:
             self._fused[oid] = (fused, (conf * conf + c * c) / total, views + 1)
         for oid in set(self._fused) - set(state.objects):   # merged away
             del self._fused[oid]
+            self._accepted.discard(oid)
 
     def fused(self, instance_id: int) -> dict[str, float]:
         return dict(self._fused.get(instance_id, ({}, 0.0, 0))[0])
@@ -182,8 +191,10 @@ class TargetFusion:
         out = []
         for obj in candidates:
             fused, _, views = self._fused.get(obj.id, ({}, 0.0, 0))
-            if views < self.s.min_views or fused.get(target, 0.0) < self.s.accept:
+            needed = self.s.keep if obj.id in self._accepted else self.s.accept
+            if views < self.s.min_views or fused.get(target, 0.0) < needed:
                 continue
             if all(fused[target] > fused[label] for label in self.labels[1:]):
                 out.append(obj)
+                self._accepted.add(obj.id)
         return out
