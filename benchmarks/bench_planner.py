@@ -62,9 +62,10 @@ decisions, the N functions with the largest own time.
 
 ``--family``: the houses' family (``hsgnav scenes generate --family``; ``wings`` for issue
 23's 400 m² houses). ``--set``: a ``planner.hsg`` setting of the measured default (e.g.
-``--set unexplored=nodes``: issue 23's model, whose levels are timed in
-``node_levels.Levels.region_level`` / ``zone_level`` instead of ``_level``); the sweep
-varies the others from it. The priors include every region's "a room next to" one.
+``--set unexplored=prior --set rollout=uniform --set replan=steps``: the model before
+session 18, whose levels are timed in ``Hsg._level``; the default's are
+``node_levels.Levels.region_level`` / ``zone_level``); the sweep varies the others from it.
+The priors include every region's "a room next to" one.
 
 ``--quick``: 1 house, 1 stage of each kind, 2 positions, 1 repeat (a smoke test).
 """

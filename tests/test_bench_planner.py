@@ -69,14 +69,12 @@ def test_quick_run_prints_every_table(bench, capsys):
 
 
 def test_quick_run_of_the_nodes_model_times_its_levels(bench, capsys):
-    """``--set unexplored=nodes``: issue 23's levels (node_levels.Levels) are the timed
-    ones; the header names the setting and the houses' family."""
-    bench.main(bench.parse_args(["--quick", "--set", "unexplored=nodes", "--set",
-                                 "rollout=belief", "--family", "suites"]))
+    """The default (issue 23's levels, node_levels.Levels, timed) and ``--set`` a setting
+    away from it; the header names what differs from HsgSettings() and the family."""
+    bench.main(bench.parse_args(["--quick", "--set", "horizon=2", "--family", "suites"]))
     out = capsys.readouterr().out
     header = out.splitlines()[0]
-    assert "family='suites')), default {" in header
-    assert "'unexplored': 'nodes'" in header and "'rollout': 'belief'" in header
+    assert "family='suites')), default {'horizon': 2}" in header
     parts = {row[0]: float(row[1]) for row in table_rows(out, "| part |")}
     assert parts["region level: POUCT"] > 0 and parts["region level: belief + costs"] > 0
     with pytest.raises(msgspec.ValidationError):

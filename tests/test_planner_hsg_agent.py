@@ -300,7 +300,7 @@ def test_each_decision_is_compared_with_greedy_semantics_pick(monkeypatch):
 
 
 def test_with_beyond_the_knowledge_asks_for_a_room_next_to_each_region():
-    agent, _ = setup("armchair", pose_x=4.0)
+    agent, _ = setup("armchair", pose_x=4.0, hsg=HsgSettings(unexplored="prior"))
     plain = agent.knowledge
     assert plain.descriptions() == {}            # setup() sent every one, none "beyond"
     knowledge = graph_choice.GraphKnowledge(GraphChoiceSettings(), beyond=True)

@@ -24,13 +24,14 @@ collision handling) with this chooser of the next frontier, Alg. 1:
    The choice is kept until its frontiers are used up or ``redecide_every`` steps passed
    (:class:`~services.planner.graph_choice.Commitment`, shared with greedy-semantic).
 
-Under ``unexplored="nodes"`` (issue 23), steps 1-3 are instead :mod:`.node_levels`': r_u
+By default (``unexplored="nodes"``, issue 23, since session 18) steps 1-3 are instead
+:mod:`.node_levels`': r_u
 is one node per opening out of each region (:mod:`.openings`), with the gateway's prior of
 "a room next to" that region; explored regions and zones weigh their prior by the chance
 the target is there unseen; a visit finds the target with a probability, not surely
 (:class:`~services.planner.hsg_sim.GraphSim`'s ``find``) and pays for searching the node;
-the zone level has a reachable z_u (Alg. 1's visit(r*)). With ``replan="events"`` a
-decision is made when the choice's frontiers are used up or the graph's regions or zones
+the zone level has a reachable z_u (Alg. 1's visit(r*)). With ``replan="events"`` (the
+default) a decision is made when the choice's frontiers are used up or the graph's regions or zones
 change, at most ``replan_cap_steps`` apart.
 
 Without a graph yet (the first steps), it explores like the frontier agent.
@@ -84,18 +85,20 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     # has both on the 240-episode set: prior 85.8 % / 0.440, tour 83.3 % / 0.422);
     # "lookahead" = POUCT once more, over the frontiers grouped by the zone they border
     # (:meth:`Hsg._lookahead`; experimental, see docs/BENCHMARKS.md);
-    # "nodes" = issue 23's model: unexplored space as nodes, one per opening, a simulator
-    # that can be surprised (:mod:`.openings`, :mod:`.node_levels`)
-    unexplored: str = "prior"
+    # "nodes" (the default since session 18) = issue 23's model: unexplored space as
+    # nodes, one per opening, a simulator that can be surprised (:mod:`.openings`,
+    # :mod:`.node_levels`); the model before it is unexplored="prior", rollout="uniform",
+    # replan="steps"
+    unexplored: str = "nodes"
     unexplored_margin: float = GREEDY_TIE_MARGIN  # greedy-semantic's ties, one concept
-    rollout: str = "uniform"         # POUCT's rollout policy: "uniform" (the paper's) |
-    #                                  "belief" (∝ b / cost, no revisits; pouct.py)
+    rollout: str = "belief"          # POUCT's rollout policy: "belief" (∝ b·q / cost, no
+    #                                  revisits; pouct.py) | "uniform" (the paper's)
     recall: float = 0.7              # "nodes": the detector's recall ρ on a look
     opening_link_m: float = 2.0      # "nodes": frontiers this close are one opening
     # when to decide again: "steps" = every planner.graph.redecide_every steps (or when the
     # choice's frontiers are used up); "events" = when they are used up or the graph's
     # regions or zones change, at least every replan_cap_steps
-    replan: str = "steps"
+    replan: str = "events"
     replan_cap_steps: int = 50
 
     def __post_init__(self) -> None:
