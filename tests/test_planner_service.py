@@ -112,3 +112,61 @@ def test_an_agent_that_fails_does_not_stop_the_service_or_the_episode(run, monke
             await sim.stop()
             await node.close()
     run(main(), timeout_s=120)
+
+
+class _PriorGateway:
+    """The gateway's ``prior`` procedure, answering after ``delay_s`` with 0.5 for all."""
+
+    def __init__(self, delay_s: float) -> None:
+        self.delay_s, self.asked = delay_s, []
+
+    async def prior(self, target, candidates):
+        from hsgnav.contracts import messages as m
+        self.asked.append(dict(candidates))
+        await asyncio.sleep(self.delay_s)
+        return m.PriorReply(scores=[m.PriorScore(id=k, score=0.5) for k in candidates],
+                            meta=m.AnswerMeta(backend="fake", model="fake", latency_ms=0.0,
+                                              cached=False))
+
+
+def _graph_planner(latency_steps: int, delay_s: float):
+    """A planner service of the hsg agent, not started: a stub node for its counters, a
+    fake gateway, and the two-room house's graph as the newest."""
+    import collections
+    import types
+
+    from services.hsg.graph import HsgBuilder
+    from services.hsg.service import graph_message, object_view
+    from tests.test_hsg_service import OBJECTS, two_rooms
+
+    planner = PlannerService(PlannerConfig(agent="hsg", answer_latency_steps=latency_steps))
+    counts = collections.Counter()
+    planner.node = types.SimpleNamespace(count=lambda name: counts.update([name]))
+    planner._gateway = _PriorGateway(delay_s)
+    built = HsgBuilder().update(two_rooms(), (0.0, 0.0), 0.05,
+                                [object_view(o) for o in OBJECTS], step=10)
+    planner._graph = graph_message("e", built, 1, 0.0, 0)
+    planner._target_text = "armchair"
+    return planner, counts
+
+
+def test_priors_land_latency_steps_after_they_were_asked_for(run):
+    """k = 2: the priors asked for at step 10 are folded in at step 12 (waited for then,
+    counted, since the server takes longer than the steps do), never asked twice; k = 0:
+    at step 10, not counted as a wait."""
+    async def main():
+        planner, counts = _graph_planner(latency_steps=2, delay_s=0.2)
+        knowledge = planner.agent.knowledge
+        for step in (10, 11):
+            planner._ask_priors(step)
+            await planner._land_priors(step)
+            assert knowledge.priors == {}
+        planner._ask_priors(12)
+        await planner._land_priors(12)
+        assert len(planner._gateway.asked) == 1 and knowledge.descriptions() == {}
+        assert set(knowledge.priors.values()) == {0.5} and counts["planner.prior_waits"] == 1
+        now, counts = _graph_planner(latency_steps=0, delay_s=0.05)
+        now._ask_priors(10)
+        await now._land_priors(10)
+        assert now.agent.knowledge.descriptions() == {} and not counts
+    run(main(), timeout_s=30)

@@ -15,7 +15,7 @@ import hashlib
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Annotated, Any, TypeVar
 
 import msgspec
 import yaml
@@ -55,6 +55,9 @@ class ServiceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     robot: str = "robot0"
     log_level: str = "INFO"
     zenoh: ZenohSettings = msgspec.field(default_factory=ZenohSettings)
+    # A gateway answer asked for at step t is used at step t + k, whatever the server's
+    # speed (hsgnav/runtime/arrivals.py; issue 24); 0: at t, waited for, as before.
+    answer_latency_steps: Annotated[int, msgspec.Meta(ge=0)] = 0
 
 
 COMMON_KEYS = frozenset(ServiceConfig.__struct_fields__)

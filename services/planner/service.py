@@ -12,9 +12,12 @@ what its steps act on:
 - graph agents (those that run the ``hsg`` service: ``hsg``, ``greedy-semantic``) also read
   the latest ``hsg/graph``. At the steps where the hsg service rebuilds (every
   ``graph_every`` map updates) the planner waits for that step's graph, at most
-  ``graph_wait_s``, and asks the gateway for the priors of new descriptions, waiting at
-  most ``prior_wait_s``: lockstep runs are reproducible, and a slow service or model only
-  makes the agent use an older graph or the fallback prior.
+  ``graph_wait_s``, and asks the gateway for the priors of new descriptions (deadline
+  ``prior_wait_s``). An answer asked for at step t is folded in at step
+  t + ``answer_latency_steps`` (:class:`~hsgnav.runtime.arrivals.Arrivals`), waited for
+  then if it is not in yet; until then the agent uses the fallback prior. Lockstep runs are
+  reproducible whatever the model's speed; with 0 the answer is waited for at the step
+  that asked, as before issue 24.
 
 Either way it answers with ``sim/@rpc/step {step: t, action}``.
 """
@@ -43,6 +46,7 @@ from hsgnav.contracts.registry import channel
 from hsgnav.gateway_client import GatewayClient
 from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.motion import Pose2D
+from hsgnav.runtime.arrivals import Arrivals
 from hsgnav.runtime.node import Node, RpcError, ServiceFault
 from hsgnav.runtime.service import Service, service_main
 from services.planner.agent import Agent, GroundTruth, Task
@@ -73,6 +77,10 @@ class PlannerService(Service[PlannerConfig]):
         self._act_ms: list[float] = []                                      # and per step
         self._summaries: collections.OrderedDict[str, PlannerSummary] = \
             collections.OrderedDict()
+        # the priors in flight, by the (id, description) pairs each request asked for
+        self._priors: Arrivals[tuple[tuple[str, str], ...], object] = Arrivals(
+            config.answer_latency_steps,
+            on_wait=lambda: self.node.count("planner.prior_waits"))
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -207,6 +215,7 @@ class PlannerService(Service[PlannerConfig]):
         task = Task(info.object_category, info.instance_text, info.agent_radius_m, truth,
                     hfov_deg=info.camera.hfov_deg, max_depth_m=info.camera.max_depth_m)
         self.agent.reset(task)
+        self._priors.clear()
         self._target_text = task.target_text
         self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
         self._episode_uid = uid
@@ -250,20 +259,34 @@ class PlannerService(Service[PlannerConfig]):
                 break
             if graph.episode_uid == update.episode_uid:
                 self._graph = graph
-        if self._graph is None or self._graph.episode_uid != update.episode_uid:
-            return
+        if self._graph is not None and self._graph.episode_uid == update.episode_uid:
+            self._ask_priors(update.step)
+        await self._land_priors(update.step)
+
+    def _ask_priors(self, step: int) -> None:
+        """Ask the gateway for the priors of the newest graph's descriptions that have
+        none and are not asked for yet; they land at ``step + answer_latency_steps``."""
         knowledge = self.agent.knowledge
         if knowledge.view is None or knowledge.view.graph.version != self._graph.version:
             knowledge.set_graph(GraphView(self._graph))
-        missing = knowledge.descriptions()
+        asked = {d for key in self._priors.in_flight() for _, d in key}
+        missing = {k: d for k, d in knowledge.descriptions().items() if d not in asked}
         if missing:
-            try:
-                reply = await self._gateway.prior(self._target_text, missing)
-            except RpcError as exc:
-                self.node.count(f"planner.prior_errors.{exc.code.value}")
-                return
+            self._priors.ask(step, tuple(missing.items()),
+                             self._gateway.prior(self._target_text, missing))
+
+    async def _land_priors(self, step: int) -> None:
+        """Fold in the priors due at ``step`` (waiting for those not in yet); a request
+        that failed is counted, and its descriptions are asked for again."""
+        for key, reply in await self._priors.land(step):
+            if isinstance(reply, RpcError):
+                self.node.count(f"planner.prior_errors.{reply.code.value}")
+                continue
+            if isinstance(reply, BaseException):
+                raise reply
+            ids = dict(key)
             for score in reply.scores:
-                knowledge.priors[missing[score.id]] = score.score
+                self.agent.knowledge.priors[ids[score.id]] = score.score
 
 
 def _percentile(values: list[float], q: float) -> float:
