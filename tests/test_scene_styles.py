@@ -133,6 +133,10 @@ class _Knowledge:
     def typicality(self, obj: str, room: str) -> float:
         return self.table.get((obj, room), 0.05)
 
+    def next_room_posterior(self, posterior: dict[str, float]) -> dict[str, float]:
+        return {"bedroom": 0.2, "kitchen": 0.8} if posterior.get("bedroom") else {
+            "bedroom": 0.7, "kitchen": 0.3}
+
 
 def _house(name: str, contents: dict[str, list[str]]) -> Scene:
     square = ((0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0))
@@ -168,6 +172,27 @@ def test_a_prior_that_is_an_oracle_of_rooms_hits_every_time():
     assert cells == 1 and r != r  # one cell: no correlation to speak of (nan)
 
 
+def test_doors_are_openings_in_the_wall_line_two_rooms_share():
+    """A bedroom west of a kitchen, their shared line x = 4 walled but for 0.9 m; a hall
+    north of the bedroom behind a full wall; a store across the hall touching nothing."""
+    from hsgnav.scene.model import Wall
+    from hsgnav.scene.stats import door_correlation, door_frequencies
+
+    def box(x0, y0, x1, y1):
+        return ((x0, y0), (x1, y0), (x1, y1), (x0, y1))
+
+    rooms = (Room("r0", "bedroom", box(0, 0, 4, 3)), Room("r1", "kitchen", box(4, 0, 8, 3)),
+             Room("r2", "hallway", box(0, 3, 4, 5)), Room("r3", "closet", box(10, 10, 11, 11)))
+    walls = (Wall((4.0, 0.0), (4.0, 1.0), 0.1), Wall((4.0, 1.9), (4.0, 3.0), 0.1),
+             Wall((0.0, 3.0), (4.0, 3.0), 0.1))
+    doors, n = door_frequencies([Scene("h", 2.5, rooms, walls, ())])
+    assert n == 1 and doors == {"bedroom": {"kitchen": 1}, "kitchen": {"bedroom": 1}}
+    r, cells = door_correlation(doors, _Knowledge())
+    # bedroom: (bedroom 0, kitchen 1) against (0.2, 0.8); kitchen: (1, 0) against (0.7, 0.3)
+    expected = float(__import__("numpy").corrcoef([0, 1, 1, 0], [0.2, 0.8, 0.7, 0.3])[0, 1])
+    assert cells == 4 and r == pytest.approx(expected)
+
+
 def test_scenes_stats_prints_the_hit_rates_and_the_correlation(tmp_path, capsys):
     assert cli.main(["scenes", "generate", "--count", "3", "--seed", "5", "--out",
                      str(tmp_path)]) == 0
@@ -178,6 +203,8 @@ def test_scenes_stats_prints_the_hit_rates_and_the_correlation(tmp_path, capsys)
     for category in ("chair", "bed", "plant", "toilet", "tv_monitor", "sofa", "all"):
         assert re.search(rf"^\| {category} \|", out, re.M), category
     assert re.search(r"Pearson r .*: -?\d\.\d{3} over \d+ cells", out)
+    assert re.search(r"door neighbours .*: -?(\d\.\d{3}|nan) over \d+ cells \(\d+ doors\)",
+                     out)
 
 
 def test_no_service_reads_the_generators_styles_catalogue_or_statistics():
