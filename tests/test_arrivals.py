@@ -26,9 +26,11 @@ def test_an_answer_lands_k_steps_after_it_was_asked_for_whatever_its_speed(run):
         await asyncio.sleep(0.05)                  # "fast" is in, "slow" is not
         assert await arrivals.land(11) == []       # nothing is due before step 12
         assert arrivals.in_flight() == ["fast", "slow", "next"]
-        assert await arrivals.land(12) == [("fast", "a"), ("slow", "b")]   # asking order
+        assert [(x.key, x.value) for x in await arrivals.land(12)] == [("fast", "a"),
+                                                                     ("slow", "b")]
         assert waits == [1]                        # "slow" was waited for at its step
-        assert await arrivals.land(13) == [("next", "c")] and arrivals.in_flight() == []
+        assert [x.value for x in await arrivals.land(13)] == ["c"]
+        assert arrivals.in_flight() == []
     run(main(), timeout_s=10)
 
 
@@ -37,7 +39,8 @@ def test_with_no_latency_an_answer_lands_at_the_step_that_asked_and_is_not_a_wai
         waits = []
         arrivals = Arrivals(0, on_wait=lambda: waits.append(1))
         arrivals.ask(5, "x", answer("a", delay_s=0.05))
-        assert await arrivals.land(5) == [("x", "a")] and waits == []
+        assert [(x.key, x.value) for x in await arrivals.land(5)] == [("x", "a")]
+        assert waits == []
     run(main(), timeout_s=10)
 
 
@@ -45,8 +48,8 @@ def test_a_failed_answer_lands_as_its_exception_and_clear_drops_what_is_in_fligh
     async def main():
         arrivals = Arrivals(1)
         arrivals.ask(0, "bad", answer("a", fail=True))
-        [(key, exc)] = await arrivals.land(1)
-        assert key == "bad" and isinstance(exc, RuntimeError)
+        [landed] = await arrivals.land(1)
+        assert landed.key == "bad" and isinstance(landed.error, RuntimeError)
         arrivals.ask(1, "old episode", answer("b", delay_s=10))
         arrivals.clear()
         assert arrivals.in_flight() == [] and await arrivals.land(100) == []

@@ -7,9 +7,10 @@ A service asks the gateway at step t and goes on; the answer is handed out at st
 episode with a fast server and a slow one. k = 0 hands an answer out at the step that asked
 for it, which is to wait for it there, as the services did before.
 
-Answers come out in the order they were asked for; a failed request comes out as its
-exception, for the caller to count. Everything in flight is dropped on :meth:`clear` (a new
-episode). The tasks run on the service's event loop; nothing here blocks it.
+Answers come out in the order they were asked for, each a :class:`Landed`; a failed
+request comes with its exception, for the caller to count. Everything in flight is dropped
+on :meth:`clear` (a new episode). The tasks run on the service's event loop; nothing here
+blocks it.
 """
 
 from __future__ import annotations
@@ -21,6 +22,15 @@ from typing import Generic, TypeVar
 
 K = TypeVar("K")
 T = TypeVar("T")
+
+
+@dataclass(frozen=True)
+class Landed(Generic[K, T]):
+    """One answer handed out: its key, and its value or the exception its request raised."""
+
+    key: K
+    value: T | None = None
+    error: Exception | None = None
 
 
 @dataclass
@@ -49,23 +59,23 @@ class Arrivals(Generic[K, T]):
         """The keys asked for and not yet landed, in asking order."""
         return [a.key for a in self._asked]
 
-    async def land(self, step: int) -> list[tuple[K, T | BaseException]]:
-        """The answers due by ``step``, in asking order, each its value or its exception;
-        waits for those due that have not arrived (``on_wait`` once per such answer)."""
+    async def land(self, step: int) -> list[Landed[K, T]]:
+        """The answers due by ``step``, in asking order; waits for those due that have not
+        arrived (``on_wait`` once per such answer)."""
         due = [a for a in self._asked if a.due <= step]
         if not due:
             return []
         self._asked = [a for a in self._asked if a.due > step]
-        out: list[tuple[K, T | BaseException]] = []
+        out: list[Landed[K, T]] = []
         for a in due:
             if not a.task.done() and self._on_wait is not None and self.latency_steps > 0:
                 self._on_wait()
             try:
-                out.append((a.key, await a.task))
+                out.append(Landed(a.key, await a.task))
             except asyncio.CancelledError:
                 raise
             except Exception as exc:  # the caller counts what failed
-                out.append((a.key, exc))
+                out.append(Landed(a.key, error=exc))
         return out
 
     def clear(self) -> None:

@@ -278,14 +278,15 @@ class PlannerService(Service[PlannerConfig]):
     async def _land_priors(self, step: int) -> None:
         """Fold in the priors due at ``step`` (waiting for those not in yet); a request
         that failed is counted, and its descriptions are asked for again."""
-        for key, reply in await self._priors.land(step):
-            if isinstance(reply, RpcError):
-                self.node.count(f"planner.prior_errors.{reply.code.value}")
+        for landed in await self._priors.land(step):
+            try:
+                if landed.error is not None:
+                    raise landed.error
+            except RpcError as exc:
+                self.node.count(f"planner.prior_errors.{exc.code.value}")
                 continue
-            if isinstance(reply, BaseException):
-                raise reply
-            ids = dict(key)
-            for score in reply.scores:
+            ids = dict(landed.key)
+            for score in landed.value.scores:
                 self.agent.knowledge.priors[ids[score.id]] = score.score
 
 
