@@ -279,3 +279,68 @@ def test_with_no_describe_wait_the_graph_goes_out_first_and_again_once_described
             await gateway.stop()
             await node.close()
     run(main())
+
+
+class _SlowGateway:
+    """caption, summarize and embed, each answering after ``delay_s`` with fixed texts."""
+
+    def __init__(self, delay_s: float) -> None:
+        self.delay_s = delay_s
+
+    def serve(self, node) -> None:
+        for name, handler in (("caption", self.caption), ("summarize", self.summarize),
+                              ("embed", self.embed)):
+            node.serve(channel(f"vlm_gateway.{name}"), handler, concurrency=8)
+
+    @staticmethod
+    def meta() -> m.AnswerMeta:
+        return m.AnswerMeta(backend="slow", model="slow", latency_ms=0.0, cached=False)
+
+    async def caption(self, request: m.CaptionRequest) -> m.CaptionReply:
+        await asyncio.sleep(self.delay_s)
+        return m.CaptionReply(text="a slow zone", meta=self.meta())
+
+    async def summarize(self, request: m.SummarizeRequest) -> m.SummarizeReply:
+        await asyncio.sleep(self.delay_s)
+        return m.SummarizeReply(text="a slow region", meta=self.meta())
+
+    async def embed(self, request: m.EmbedRequest) -> m.EmbedReply:
+        from hsgnav.contracts.arrays import NDArray
+        await asyncio.sleep(self.delay_s)
+        vectors = np.ones((len(request.texts), 8), np.float32) / np.sqrt(8)
+        return m.EmbedReply(vectors=NDArray.from_numpy(vectors), meta=self.meta())
+
+
+def test_with_an_answer_latency_nothing_waits_and_answers_land_k_steps_later(run, tmp_path):
+    """answer_latency_steps 10, a rebuild every 5 steps, a gateway that takes 1 s: the
+    step-0 graph goes out at once with composed descriptions, the step-5 one has none of
+    the answers yet, and the step-10 one has them all (the rebuild waits for them there,
+    counted), with one publication per rebuild."""
+    async def main():
+        node = await open_node()
+        _SlowGateway(1.0).serve(node)
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, update_every=5,
+                                              answer_latency_steps=10)
+        try:
+            start = time.monotonic()
+            await pub.put(update("e3", 0, OBJECTS, full=True))
+            first = await next_graph(graphs, step=0)
+            assert time.monotonic() - start < 0.9 and first.version == 1
+            for step in range(1, 6):
+                await pub.put(update("e3", step, []))
+            fifth = await next_graph(graphs, step=5)
+            for step in range(6, 11):
+                await pub.put(update("e3", step, []))
+            tenth = await next_graph(graphs, step=10, timeout_s=15)
+            for graph in (first, fifth):
+                assert all(n.description_source == "composed" for n in graph.nodes
+                           if n.layer in ("zone", "region"))
+            assert [fifth.version, tenth.version] == [2, 3]
+            zones = [n for n in tenth.nodes if n.layer == "zone"]
+            assert zones and all(z.description == "a slow zone" for z in zones)
+            assert hsg.node.counters["hsg.answer_waits"] >= 1
+            assert hsg.node.counters.get("hsg.descriptions_late", 0) == 0
+        finally:
+            await hsg.stop()
+            await node.close()
+    run(main())

@@ -20,6 +20,13 @@ The gateway is never waited on past a bound:
   region clustering. ``describe_wait_s: 0`` publishes at once and describes in the
   background only.
 
+With ``answer_latency_steps`` k > 0 (issue 24), nothing waits on the gateway and the graphs
+are the same whatever its speed: embeddings, captions and summaries asked for at the
+rebuild of step t are folded in at the first rebuild at or after step t + k
+(:class:`~hsgnav.runtime.arrivals.Arrivals`; waited for then if they are not in, counted as
+``hsg.answer_waits``), before that rebuild, which publishes them. A summary reads the
+captions that have landed when it is asked for. No publication goes out between rebuilds.
+
 Snapshots persist under ``state_dir/{episode_uid}/`` (the latest graph and the builder's
 ids, descriptions and embeddings), so a restarted hsg continues an episode with the same
 node ids and descriptions. It resumes only when the first update it sees of an episode is
@@ -51,6 +58,7 @@ from hsgnav.contracts.messages import (
 from hsgnav.contracts.registry import channel
 from hsgnav.gateway_client import GatewayClient
 from hsgnav.map_view import MapSnapshot
+from hsgnav.runtime.arrivals import Arrivals
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError, ServiceFault
 from hsgnav.runtime.service import Service, service_main
@@ -154,6 +162,12 @@ class HsgService(Service[HsgConfig]):
         self._recording = None
         self._republish_task: asyncio.Task | None = None
         self._holding = False
+        # k > 0 (module docstring): the answers in flight, by (kind, node id or texts,
+        # members), and each landing's (text, backend, vector) or vectors
+        self._answers: Arrivals | None = (
+            Arrivals(config.answer_latency_steps,
+                     on_wait=lambda: self.node.count("hsg.answer_waits"))
+            if config.answer_latency_steps > 0 else None)
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -211,6 +225,8 @@ class HsgService(Service[HsgConfig]):
             if task is not None:
                 task.cancel()
         self._describing.clear()
+        if self._answers is not None:
+            self._answers.clear()
         self.map = MapSnapshot(uid)
         self.builder = HsgBuilder(self.config.settings())
         self.latest = None
@@ -231,6 +247,9 @@ class HsgService(Service[HsgConfig]):
         if not update.cell_m > 0:
             raise ValueError(f"cell_m: must be positive, got {update.cell_m}")
         objects = [object_view(o) for o in self.map.objects.values()]
+        if self._answers is not None:
+            await self._rebuild_later_answers(update, grid, objects)
+            return
         if self.config.embed:
             await self._embed_objects(objects)
         start = time.perf_counter()
@@ -244,6 +263,59 @@ class HsgService(Service[HsgConfig]):
         if self.config.describe and self.config.describe_wait_s <= 0:
             self._describe(state)
         await self._draw(update, state)
+
+    async def _rebuild_later_answers(self, update: MapUpdate, grid: np.ndarray,
+                                     objects: list[ObjectView]) -> None:
+        """A rebuild with k > 0 (module docstring): the answers due land, the graph is
+        rebuilt and published, and what it still lacks is asked for."""
+        step = update.step
+        await self._land_answers(step)
+        in_flight = self._answers.in_flight()
+        if self.config.embed:
+            for o in objects:
+                vector = self._text_vectors.get(object_description(o))
+                if vector is not None:
+                    self.builder.set_embedding(f"o{o.id}", vector)
+            asked = {t for kind, texts, _ in in_flight if kind == "embed" for t in texts}
+            missing = tuple(sorted({object_description(o) for o in objects}
+                                   - set(self._text_vectors) - asked))
+            if missing:
+                self._answers.ask(step, ("embed", missing, frozenset()),
+                                  self.gateway.embed(list(missing),
+                                                     deadline_s=self.config.gateway_deadline_s))
+        start = time.perf_counter()
+        state = await asyncio.to_thread(self.builder.update, grid, update.origin_xy_m,
+                                        update.cell_m, objects, step)
+        processing_ms = (time.perf_counter() - start) * 1000.0
+        self.node.count("hsg.updates")
+        if self.config.describe:
+            asked = {(kind, node) for kind, node, _ in in_flight}
+            for kind, layer, fetch in (("caption", "zone", self._fetch_caption),
+                                       ("summary", "region", self._fetch_summary)):
+                for node_id in self.builder.stale(layer):
+                    if (kind, node_id) not in asked:
+                        members = frozenset(state.nodes[node_id].objects)
+                        self._answers.ask(step, (kind, node_id, members),
+                                          fetch(state, node_id))
+        await self._publish(state, processing_ms)
+        await self._draw(update, state)
+
+    async def _land_answers(self, step: int) -> None:
+        """Fold in the answers due at ``step`` (waiting for those not in yet)."""
+        for landed in await self._answers.land(step):
+            kind, subject, members = landed.key
+            try:
+                if landed.error is not None:
+                    raise landed.error
+            except RpcError as exc:
+                self.node.count(f"hsg.gateway_errors.{exc.code.value}")
+                continue
+            if kind == "embed":
+                vectors, _ = landed.value
+                for text, vector in zip(subject, vectors, strict=True):
+                    self._text_vectors[text] = np.array(vector, np.float32)
+            else:
+                self._apply_description(kind, subject, members, *landed.value)
 
     async def _draw(self, update: MapUpdate, state: HsgState, final: bool = False) -> None:
         """The PNG and the .rrd of this rebuild, in a worker thread (never before the
@@ -350,38 +422,57 @@ class HsgService(Service[HsgConfig]):
         task.add_done_callback(lambda _t, n=node_id: self._describing.pop(n, None))
 
     async def _caption_zone(self, state: HsgState, zone_id: str) -> None:
+        members = frozenset(state.nodes[zone_id].objects)
+        try:
+            answer = await self._fetch_caption(state, zone_id)
+        except RpcError as exc:
+            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
+            return
+        self._apply_description("caption", zone_id, members, *answer)
+        await self._republish()
+
+    async def _summarize_region(self, state: HsgState, region_id: str) -> None:
+        members = frozenset(state.nodes[region_id].objects)
+        try:
+            answer = await self._fetch_summary(state, region_id)
+        except RpcError as exc:
+            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
+            return
+        self._apply_description("summary", region_id, members, *answer)
+        await self._republish()
+
+    async def _fetch_caption(self, state: HsgState, zone_id: str
+                             ) -> tuple[str, str, list[float] | None]:
+        """The gateway's caption of a zone (the keyframe that shows most of its objects,
+        and the objects), its backend, and the caption's embedding."""
         zone = state.nodes[zone_id]
-        members = frozenset(zone.objects)
         objects = [self.map.objects[i] for i in zone.objects if i in self.map.objects]
         image = await self._best_keyframe(objects)
         briefs = [ObjectBrief(label=o.label, color_name=o.color_name,
                               confidence=o.label_confidence,
                               centroid_xy_m=(o.centroid_xyz_m[0], o.centroid_xyz_m[1]))
                   for o in objects]
-        try:
-            reply = await self.gateway.caption(image_jpeg=image, objects=briefs,
-                                               context=zone.description)
-            vectors, _ = await self.gateway.embed([reply.text])
-        except RpcError as exc:
-            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
-            return
-        self.builder.describe(zone_id, reply.text, reply.meta.backend, members)
-        self.builder.set_embedding(zone_id, vectors[0])
-        self.node.count("hsg.captions")
-        await self._republish()
+        reply = await self.gateway.caption(image_jpeg=image, objects=briefs,
+                                           context=zone.description)
+        vectors, _ = await self.gateway.embed([reply.text])
+        return reply.text, reply.meta.backend, vectors[0]
 
-    async def _summarize_region(self, state: HsgState, region_id: str) -> None:
+    async def _fetch_summary(self, state: HsgState, region_id: str
+                             ) -> tuple[str, str, list[float] | None]:
+        """The gateway's summary of a region's zone descriptions, and its backend."""
         region = state.nodes[region_id]
-        members = frozenset(region.objects)
         texts = [state.nodes[z].description for z in region.children if z in state.nodes]
-        try:
-            reply = await self.gateway.summarize(texts or [region.description])
-        except RpcError as exc:
-            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
-            return
-        self.builder.describe(region_id, reply.text, reply.meta.backend, members)
-        self.node.count("hsg.summaries")
-        await self._republish()
+        reply = await self.gateway.summarize(texts or [region.description])
+        return reply.text, reply.meta.backend, None
+
+    def _apply_description(self, kind: str, node_id: str, members: frozenset[int], text: str,
+                           backend: str, vector: list[float] | None) -> None:
+        """A caption (with its embedding, the zone's e_i) or a summary, into the builder
+        (which keeps it while the node's membership stays close to ``members``)."""
+        self.builder.describe(node_id, text, backend, members)
+        if vector is not None:
+            self.builder.set_embedding(node_id, vector)
+        self.node.count("hsg.captions" if kind == "caption" else "hsg.summaries")
 
     async def _best_keyframe(self, objects: list[ObjectInstance]) -> bytes:
         """The keyframe showing most of the zone's objects (ties: the latest); b"" if none
