@@ -32,9 +32,11 @@ not a looser rule of its own. An instance once accepted stays the target while
 V_target ≥ ``keep`` (and above every similar label's): the views of an approach often show
 an instance without a label for it (close, partly out of the frame), and with ``keep`` =
 ``accept`` a few of them turn the agent away from the target it was walking to
-(hallway_0000_ep003, docs/BENCHMARKS.md, session 18). ``similar`` stands for ApexNav's list of
-objects an LLM names as easily confused with the target: a commonsense table written for
-hsgnav (:data:`SIMILAR`; not read from the detector or the houses), overridable per run.
+(hallway_0000_ep003, docs/BENCHMARKS.md, session 18). ``keep`` 0.2 was chosen on the dev
+set (43 of 60 against 42 with ``keep`` = ``accept``, no episode lost). ``similar`` stands
+for ApexNav's list of objects an LLM names as easily confused with the target: a
+commonsense table written for hsgnav (:data:`SIMILAR`; not read from the detector or the
+houses), overridable per run.
 
 Approach, stop and motion are the shared follower's (:mod:`.follower`).
 """
@@ -71,7 +73,7 @@ class ApexSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fie
     sigma_min: float = 0.030       # below this spread (and ratio), explore geometrically
     ratio_min: float = 1.2         # max/mean of the frontiers' values
     accept: float = 0.45           # fused target value an instance needs
-    keep: float = 0.45             # ... and, once accepted, keeps it the target (<= accept)
+    keep: float = 0.2              # ... and, once accepted, keeps it the target (<= accept)
     min_views: int = 2
     similar: dict[str, list[str]] = {}   # per target, replaces SIMILAR's list
 
