@@ -287,49 +287,16 @@ class Knowledge:
         return out
 
     def _read_object_object(self, table: Any) -> dict[str, dict[str, float]]:
-        if not isinstance(table, Mapping):
-            raise ValueError("object_object: expected an object")
-        near: dict[str, dict[str, float]] = {obj: {} for obj in self.objects}
-        for a, row in table.items():
-            if a not in near:
-                raise ValueError(f"object_object.{a}: unknown object")
-            if not isinstance(row, Mapping):
-                raise ValueError(f"object_object.{a}: expected an object of object: strength")
-            for b, value in row.items():
-                field = f"object_object.{a}.{b}"
-                if b not in near:
-                    raise ValueError(f"{field}: unknown object")
-                if b == a:
-                    raise ValueError(f"{field}: an object paired with itself")
-                if a in near[b]:
-                    raise ValueError(f"{field}: duplicates object_object.{b}.{a}")
-                _check_unit(field, value)
-                near[a][b] = near[b][a] = float(value)
-        return near
+        return _read_symmetric("object_object", "object", self.objects, table)
 
     def _read_room_room(self, table: Any) -> np.ndarray:
         """The symmetric ``room_room`` strengths as a matrix in ``rooms`` order."""
-        if not isinstance(table, Mapping):
-            raise ValueError("room_room: expected an object")
+        pairs = _read_symmetric("room_room", "room", self.rooms, table)
         index = {room: i for i, room in enumerate(self.rooms)}
         out = np.full((len(self.rooms), len(self.rooms)), ADJACENCY_FLOOR)
-        listed: set[tuple[str, str]] = set()
-        for a, row in table.items():
-            if a not in index:
-                raise ValueError(f"room_room.{a}: unknown room")
-            if not isinstance(row, Mapping):
-                raise ValueError(f"room_room.{a}: expected an object of room: strength")
+        for a, row in pairs.items():
             for b, value in row.items():
-                field = f"room_room.{a}.{b}"
-                if b not in index:
-                    raise ValueError(f"{field}: unknown room")
-                if b == a:
-                    raise ValueError(f"{field}: a room paired with itself")
-                if (b, a) in listed:
-                    raise ValueError(f"{field}: duplicates room_room.{b}.{a}")
-                _check_unit(field, value)
-                listed.add((a, b))
-                out[index[a], index[b]] = out[index[b], index[a]] = float(value)
+                out[index[a], index[b]] = value
         return out
 
     # --- lookups -------------------------------------------------------------------------
@@ -523,6 +490,32 @@ class Knowledge:
         distribution over ``rooms``, as :meth:`room_posterior` gives): module docstring."""
         p = np.array([posterior.get(room, 0.0) for room in self.rooms])
         return dict(zip(self.rooms, (p @ self._next_room).tolist(), strict=True))
+
+
+def _read_symmetric(section: str, kind: str, names: Iterable[str], table: Any
+                    ) -> dict[str, dict[str, float]]:
+    """A symmetric table of strengths in [0, 1] between ``names`` (each pair listed once,
+    from either side), both directions filled in; ValueError naming the field."""
+    if not isinstance(table, Mapping):
+        raise ValueError(f"{section}: expected an object")
+    out: dict[str, dict[str, float]] = {name: {} for name in names}
+    for a, row in table.items():
+        if a not in out:
+            raise ValueError(f"{section}.{a}: unknown {kind}")
+        if not isinstance(row, Mapping):
+            raise ValueError(f"{section}.{a}: expected an object of {kind}: strength")
+        for b, value in row.items():
+            field = f"{section}.{a}.{b}"
+            if b not in out:
+                raise ValueError(f"{field}: unknown {kind}")
+            if b == a:
+                raise ValueError(f"{field}: a{'n' if kind[0] in 'aeiou' else ''} {kind} "
+                                 "paired with itself")
+            if a in out[b]:
+                raise ValueError(f"{field}: duplicates {section}.{b}.{a}")
+            _check_unit(field, value)
+            out[a][b] = out[b][a] = float(value)
+    return out
 
 
 def _count(items: Iterable[str]) -> dict[str, int]:
