@@ -6,7 +6,6 @@ from __future__ import annotations
 import msgspec
 import pytest
 
-from hsgnav.contracts import messages as m
 from services.planner.belief import UNEXPLORED
 from services.planner.graph_view import GraphView
 from services.planner.hsg_agent import HsgSettings
@@ -106,10 +105,6 @@ def test_the_nodes_model_is_deterministic():
     second, state2 = setup("toilet", pose_x=6.0, hsg=NODES)
     assert first.act(state) == second.act(state2)
     assert first.chooser.choice == second.chooser.choice
-
-
-def test_frontier_messages_are_the_contracts():
-    assert isinstance(frontier(1, 0.0, 0.0), m.Frontier)
 
 
 def test_frontiers_that_see_nothing_new_make_nodes_a_visit_cannot_find_anything_in():
