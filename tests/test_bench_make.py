@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from hsgnav import bench, cli
 from hsgnav.episodes.model import load_episodes
 from hsgnav.scene.model import load_scene
@@ -36,6 +38,7 @@ def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, 
     assert long / len(episodes) >= 0.4
 
 
+@pytest.mark.timeout(300)   # three sets built: 116 s with three evaluations beside it
 def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
     """``--dev``, the set to tune on: the quick set's shape, its own houses and seeds, the
     same bytes twice."""
