@@ -32,6 +32,12 @@ class Landed(Generic[K, T]):
     value: T | None = None
     error: Exception | None = None
 
+    def result(self) -> T:
+        """The value, or the request's exception raised."""
+        if self.error is not None:
+            raise self.error
+        return self.value
+
 
 @dataclass
 class _Asked(Generic[K, T]):

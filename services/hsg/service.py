@@ -305,17 +305,16 @@ class HsgService(Service[HsgConfig]):
         for landed in await self._answers.land(step):
             kind, subject, members = landed.key
             try:
-                if landed.error is not None:
-                    raise landed.error
+                answer = landed.result()
             except RpcError as exc:
                 self.node.count(f"hsg.gateway_errors.{exc.code.value}")
                 continue
             if kind == "embed":
-                vectors, _ = landed.value
+                vectors, _ = answer
                 for text, vector in zip(subject, vectors, strict=True):
                     self._text_vectors[text] = np.array(vector, np.float32)
             else:
-                self._apply_description(kind, subject, members, *landed.value)
+                self._apply_description(kind, subject, members, *answer)
 
     async def _draw(self, update: MapUpdate, state: HsgState, final: bool = False) -> None:
         """The PNG and the .rrd of this rebuild, in a worker thread (never before the

@@ -280,13 +280,12 @@ class PlannerService(Service[PlannerConfig]):
         that failed is counted, and its descriptions are asked for again."""
         for landed in await self._priors.land(step):
             try:
-                if landed.error is not None:
-                    raise landed.error
+                reply = landed.result()
             except RpcError as exc:
                 self.node.count(f"planner.prior_errors.{exc.code.value}")
                 continue
             ids = dict(landed.key)
-            for score in landed.value.scores:
+            for score in reply.scores:
                 self.agent.knowledge.priors[ids[score.id]] = score.score
 
 
