@@ -7,6 +7,7 @@ import logging
 
 from hsgnav.contracts.registry import channel
 from hsgnav.runner import Runner
+from hsgnav.runtime.node import RpcError
 from hsgnav.runtime.service import start_service
 from services.planner.service import PlannerConfig, PlannerService
 from tests.conftest import open_node
@@ -169,4 +170,82 @@ def test_priors_land_latency_steps_after_they_were_asked_for(run):
         now._ask_priors(10)
         await now._land_priors(10)
         assert now.agent.knowledge.descriptions() == {} and not counts
+    run(main(), timeout_s=30)
+
+
+class _FrameGateway:
+    """The gateway's ``frame_score`` procedure, answering the n-th request after
+    ``delays_s[n]`` with ``scores[n]`` (None: the request fails with a timeout)."""
+
+    def __init__(self, delays_s, scores) -> None:
+        self.delays_s, self.scores, self.asked = list(delays_s), list(scores), 0
+
+    async def frame_score(self, target, detections=(), deadline_s=None):
+        from hsgnav.contracts import messages as m
+        score, delay_s = self.scores[self.asked], self.delays_s[self.asked]
+        self.asked += 1
+        await asyncio.sleep(delay_s)
+        if score is None:
+            raise RpcError(m.ErrorCode.TIMEOUT, "no answer in time")
+        return m.FrameScoreReply(score=score, reason="fake", meta=m.AnswerMeta(
+            backend="fake", model="fake", latency_ms=0.0, cached=False))
+
+
+def _frame_planner(latency_steps: int, delays_s, scores):
+    """A vlfm planner service, not started: a stub node, a fake gateway, an empty map."""
+    import collections
+    import types
+
+    from services.planner.map_state import MapState
+
+    planner = PlannerService(PlannerConfig(agent="vlfm", answer_latency_steps=latency_steps))
+    counts = collections.Counter()
+    planner.node = types.SimpleNamespace(count=lambda name: counts.update([name]))
+    planner._gateway = _FrameGateway(delays_s, scores)
+    planner._map = MapState("e")
+    planner._target_text = "bed"
+    return planner, counts
+
+
+def test_a_frame_score_lands_latency_steps_later_with_the_pose_and_map_of_its_step(run):
+    """k = 2: the score of step 10's frame lands at step 12, with step 10's pose and
+    occupancy (the agent has turned since), waited for then and counted in the episode's
+    summary; a failed request lands as an unscored frame; k = 0: each step's own frame, at
+    its step, no wait."""
+    import msgspec
+
+    from hsgnav.contracts import messages as m
+    from tests.test_hsg_service import update
+
+    def at(step, yaw):
+        return msgspec.structs.replace(update("e", step, []),
+                                       pose=m.Pose(x_m=4.0, y_m=2.5, yaw_rad=yaw))
+
+    async def main():
+        # step 10's answer is slow (waited for at 12), 11's fails at once (no wait at 13)
+        planner, counts = _frame_planner(2, delays_s=[0.2, 0.0, 5.0, 5.0],
+                                         scores=[0.7, None, 0.2, 0.3])
+        landed = {}
+        for step, yaw in ((10, 0.0), (11, 1.0), (12, 2.0), (13, 3.0)):
+            message = at(step, yaw)
+            planner._map.apply(message)
+            planner._ask_frame_score(message)
+            landed[step] = await planner._land_frame_scores(step)
+        assert landed[10] == landed[11] == []
+        (first,), (second,) = landed[12], landed[13]
+        assert (first.step, first.score, first.pose.yaw_rad) == (10, 0.7, 0.0)
+        assert (second.step, second.score, second.pose.yaw_rad) == (11, None, 1.0)
+        assert first.states is not planner._map.states           # step 10's occupancy
+        assert counts["planner.frame_score_waits"] == 1
+        assert counts["planner.frame_score_errors.timeout"] == 1
+        assert planner._summary().answer_waits == {"frame_scores": 1}
+        planner._frames.clear()                                  # steps 12 and 13's
+        now, counts = _frame_planner(0, delays_s=[0.01], scores=[0.4])
+        message = at(10, 0.5)
+        now._map.apply(message)
+        now._ask_frame_score(message)
+        (frame,) = await now._land_frame_scores(10)
+        assert (frame.step, frame.score, frame.pose.yaw_rad) == (10, 0.4, 0.5)
+        assert frame.states is now._map.states and not counts
+        assert now._summary().answer_waits == {}
     run(main(), timeout_s=30)

@@ -18,6 +18,7 @@ from services.planner.value_map import (
     cone_confidence,
     empty,
     reseat,
+    reseat_mask,
     update,
     value_at,
 )
@@ -141,6 +142,18 @@ def test_reseat_keeps_values_under_the_new_origin():
     # Shrinking drops cells: new (0, 0) is old (3, 3).
     cut = reseat(vm, (3.0, 3.0), (3, 3))
     np.testing.assert_array_equal(cut.confidence, vm.confidence[3:6, 3:6])
+
+
+def test_reseat_mask_moves_a_seen_mask_as_reseat_moves_the_map():
+    mask = np.zeros(SHAPE, dtype=bool)
+    mask[2, 3] = mask[8, 8] = True
+    # old (r, c) -> new (r + 1, c + 2), as in the test above
+    grown = reseat_mask(mask, (0.0, 0.0), (-2.0, -1.0), (11, 12), 1.0)
+    assert grown.shape == (11, 12) and set(zip(*np.nonzero(grown))) == {(3, 5), (9, 10)}
+    cut = reseat_mask(mask, (0.0, 0.0), (3.0, 3.0), (3, 3), 1.0)
+    assert not cut.any()                       # both cells fall outside
+    with pytest.raises(ValueError, match="^origin_xy_m:"):
+        reseat_mask(mask, (0.0, 0.0), (0.5, 0.0), SHAPE, 1.0)
 
 
 @pytest.mark.parametrize(("call", "name"), [

@@ -43,7 +43,7 @@ def _state(score: float | None, yaw: float = 0.0) -> MapState:
                                   pose=m.Pose(x_m=4.0, y_m=2.5, yaw_rad=yaw))
     state = MapState("e", agent_radius_m=0.18)
     state.apply(msg)
-    state.frame_score = score
+    state.frames = [state.frame(score)]
     return state
 
 
@@ -63,6 +63,36 @@ def test_a_frame_score_fills_the_seen_cone_and_values_the_frontiers_in_it():
     assert chooser.value(fronts[1]) == 0.0            # 63° off the axis: never seen
     chooser.observe(_state(None))                     # the gateway did not answer
     assert chooser.values.unscored == 1 and chooser.value(fronts[3]) == 0.7
+
+
+def test_a_late_score_is_spread_over_what_its_own_frame_saw_on_the_grid_of_now():
+    """A score landing k steps after its frame (issue 24) fills the cone of that frame's
+    pose and occupancy, moved onto today's grid when the map has grown since."""
+    chooser = vlfm_agent().chooser
+    then = _state(None)                       # facing +x at (4, 2.5): frontier 3 ahead
+    old = then.frame(0.7)
+    grown = np.full((then.states.shape[0] + 4, then.states.shape[1] + 6), UNKNOWN, np.uint8)
+    grown[4:, 6:] = then.states               # the map grew 4 rows below, 6 columns left
+    origin = (-6 * CELL, -4 * CELL)
+    now = _state(None, yaw=math.pi)           # the agent has turned round since
+    msg = msgspec.structs.replace(
+        update("e", 22, []), frontiers=now.frontiers, origin_xy_m=origin,
+        occupancy=m.CompressedArray.from_numpy(grown),
+        pose=m.Pose(x_m=4.0, y_m=2.5, yaw_rad=math.pi))
+    now.apply(msg)
+    now.frames = [old]
+    chooser.observe(now)
+    assert chooser.values.scored == 1 and chooser.values.map.shape == grown.shape
+    fronts = {f.id: f for f in now.frontiers}
+    assert chooser.value(fronts[3]) == pytest.approx(0.7)    # ahead of the old pose
+    # the same frame fused on its own grid gives the same map, moved
+    same = vlfm_agent().chooser
+    then.frames = [old]
+    same.observe(then)
+    moved = chooser.values.map
+    np.testing.assert_array_equal(moved.confidence[4:, 6:] > 0, same.values.map.confidence > 0)
+    np.testing.assert_allclose(moved.value[4:, 6:], same.values.map.value, atol=1e-12)
+    assert chooser.values.map.confidence[:4, :].sum() == 0
 
 
 def test_the_best_valued_frontier_is_taken_then_kept_unless_its_value_falls():

@@ -259,7 +259,8 @@ class PlannerSummary(Message):
     chooser reports (``choices``: decisions by kind, i.e. how often it re-planned;
     ``as_greedy``: hsg's decisions by kind and whether they set out for the frontier
     greedy-semantic's rule picks, ``visit_zone/same``; ``watchdogs``: what the follower's
-    watchdogs gave up, ``frontiers_given_up`` and ``spots_given_up``)."""
+    watchdogs gave up, ``frontiers_given_up`` and ``spots_given_up``), and how often the
+    lockstep waited for a gateway answer due and not yet in (``answer_waits``)."""
 
     episode_uid: str
     agent: str
@@ -272,6 +273,9 @@ class PlannerSummary(Message):
     # frame scores not included): median and 90th percentile; -1: not recorded
     act_ms_p50: float = -1.0
     act_ms_p90: float = -1.0
+    # issue 24: how many answers the planner waited for at the step they were due, by kind
+    # (``priors``, ``frame_scores``); with ``answer_latency_steps`` = 0 nothing is counted
+    answer_waits: dict[str, int] = {}
 
 
 class EpisodeInfoRequest(Message):

@@ -16,6 +16,20 @@ from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import OCCUPIED, navgrid_from_occupancy
 
 
+@dataclass(frozen=True, eq=False)
+class ScoredFrame:
+    """A frame's score (vlfm) with where it was taken: the step, the pose and the occupancy
+    of that step, so that a score landing k steps later (issue 24) is spread over what that
+    frame saw, not over what the agent sees when it lands."""
+
+    step: int
+    score: float | None                   # None: the gateway did not answer
+    pose: Pose2D
+    states: np.ndarray                    # that step's occupancy (never mutated)
+    origin_xy: tuple[float, float]
+    cell_m: float
+
+
 @dataclass
 class MapState:
     episode_uid: str
@@ -30,7 +44,7 @@ class MapState:
     blocked_ttl_steps: int = 100      # a collision point is forgotten after this many steps
     snapshot: MapSnapshot | None = None
     collided: bool = False
-    frame_score: float | None = None  # the gateway's score of this step's frame (vlfm)
+    frames: list[ScoredFrame] = field(default_factory=list)  # frame scores landing now
     trail_xy: list[tuple[float, float]] = field(default_factory=list)  # the agent's path
     _thin: tuple[float, NavGrid] | None = field(default=None, repr=False)
 
@@ -44,7 +58,7 @@ class MapState:
             self.snapshot = MapSnapshot(self.episode_uid)
         self.snapshot.apply(update)
         self.step = update.step
-        self.frame_score = None
+        self.frames = []
         self.collided = update.collided
         self.pose = Pose2D(update.pose.x_m, update.pose.y_m, update.pose.yaw_rad)
         if not self.trail_xy or self.trail_xy[-1] != (self.pose.x, self.pose.y):
@@ -57,6 +71,11 @@ class MapState:
                                            self.agent_radius_m)
         self._carve_agent(self.grid)
         self._thin = None
+
+    def frame(self, score: float | None = None) -> ScoredFrame:
+        """This step's frame, with ``score``."""
+        return ScoredFrame(self.step, score, self.pose, self.states,
+                           tuple(float(v) for v in self.grid.origin_xy), self.grid.cell_m)
 
     def set_pose(self, step: int, pose: Pose2D) -> None:
         """An agent without a map (the oracle): only the step and the pose."""

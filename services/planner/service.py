@@ -17,7 +17,14 @@ what its steps act on:
   t + ``answer_latency_steps`` (:class:`~hsgnav.runtime.arrivals.Arrivals`), waited for
   then if it is not in yet; until then the agent uses the fallback prior. Lockstep runs are
   reproducible whatever the model's speed; with 0 the answer is waited for at the step
-  that asked, as before issue 24.
+  that asked, as before issue 24;
+- frame agents (``vlfm``, ``apexnav``) ask the gateway to score each step's frame; the score
+  of step t lands the same way, at t + ``answer_latency_steps``, with the pose and the
+  occupancy of step t (:class:`~services.planner.map_state.ScoredFrame`).
+
+The waits at a due step for an answer not yet in are counted per episode
+(``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``) and per service
+(``planner.prior_waits``, ``planner.frame_score_waits``).
 
 Either way it answers with ``sim/@rpc/step {step: t, action}``.
 """
@@ -26,6 +33,7 @@ from __future__ import annotations
 
 import asyncio
 import collections
+import dataclasses
 import logging
 import time
 
@@ -52,7 +60,7 @@ from hsgnav.runtime.service import Service, service_main
 from services.planner.agent import Agent, GroundTruth, Task
 from services.planner.config import PlannerConfig
 from services.planner.graph_view import GraphView
-from services.planner.map_state import MapState
+from services.planner.map_state import MapState, ScoredFrame
 from services.planner.registry import agent_spec
 
 log = logging.getLogger(__name__)
@@ -77,10 +85,18 @@ class PlannerService(Service[PlannerConfig]):
         self._act_ms: list[float] = []                                      # and per step
         self._summaries: collections.OrderedDict[str, PlannerSummary] = \
             collections.OrderedDict()
+        self._waits: collections.Counter[str] = collections.Counter()     # this episode's
         # the priors in flight, by the (id, description) pairs each request asked for
         self._priors: Arrivals[tuple[tuple[str, str], ...], object] = Arrivals(
+            config.answer_latency_steps, on_wait=lambda: self._waited("priors", "prior"))
+        # the frame scores in flight, by the frame each scores
+        self._frames: Arrivals[ScoredFrame, object] = Arrivals(
             config.answer_latency_steps,
-            on_wait=lambda: self.node.count("planner.prior_waits"))
+            on_wait=lambda: self._waited("frame_scores", "frame_score"))
+
+    def _waited(self, kind: str, counter: str) -> None:
+        self._waits[kind] += 1
+        self.node.count(f"planner.{counter}_waits")
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -118,7 +134,8 @@ class PlannerService(Service[PlannerConfig]):
             choices=dict(collections.Counter(chooser.get("choices", {})).most_common()),
             as_greedy=dict(sorted(chooser.get("as_greedy", {}).items())),
             watchdogs=dict(sorted(chooser.get("watchdogs", {}).items())),
-            act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90))
+            act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90),
+            answer_waits=dict(sorted(self._waits.items())))
 
     def _end_episode(self, note: str = "") -> None:
         """Keep the episode's summary for ``planner/@rpc/summary`` and log it (for a
@@ -185,7 +202,8 @@ class PlannerService(Service[PlannerConfig]):
             if self.spec.reads_graph:
                 await self._follow_graph(message)
             if self.spec.frame_scores:
-                self._map.frame_score = await self._frame_score(message)
+                self._ask_frame_score(message)
+                self._map.frames = await self._land_frame_scores(message.step)
         start = time.perf_counter()
         decision = self.agent.act(self._map)
         self._act_ms.append((time.perf_counter() - start) * 1e3)
@@ -216,6 +234,8 @@ class PlannerService(Service[PlannerConfig]):
                     hfov_deg=info.camera.hfov_deg, max_depth_m=info.camera.max_depth_m)
         self.agent.reset(task)
         self._priors.clear()
+        self._frames.clear()
+        self._waits.clear()
         self._target_text = task.target_text
         self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
         self._episode_uid = uid
@@ -223,17 +243,25 @@ class PlannerService(Service[PlannerConfig]):
         self._reasons.clear()
         self._act_ms.clear()
 
-    async def _frame_score(self, update: MapUpdate) -> float | None:
-        """The gateway's score of this step's frame from the mapper's detections in it
-        (bounded wait); None, counted, when it does not answer in time."""
-        try:
-            reply = await self._gateway.frame_score(
-                self._target_text, detections=update.frame_detections,
-                deadline_s=self.config.frame_score_wait_s)
-        except RpcError as exc:
-            self.node.count(f"planner.frame_score_errors.{exc.code.value}")
-            return None
-        return reply.score
+    def _ask_frame_score(self, update: MapUpdate) -> None:
+        """Ask the gateway to score this step's frame from the mapper's detections in it
+        (deadline ``frame_score_wait_s``); it lands at ``step + answer_latency_steps``."""
+        self._frames.ask(update.step, self._map.frame(), self._gateway.frame_score(
+            self._target_text, detections=update.frame_detections,
+            deadline_s=self.config.frame_score_wait_s))
+
+    async def _land_frame_scores(self, step: int) -> list[ScoredFrame]:
+        """The frames whose scores are due at ``step`` (waiting for those not in yet), each
+        with its score; None, counted, where the request failed."""
+        out = []
+        for landed in await self._frames.land(step):
+            try:
+                score = landed.result().score
+            except RpcError as exc:
+                self.node.count(f"planner.frame_score_errors.{exc.code.value}")
+                score = None
+            out.append(dataclasses.replace(landed.key, score=score))
+        return out
 
     async def _follow_graph(self, update: MapUpdate) -> None:
         """Fold in the newest graph of this episode (waiting for this step's when one is

@@ -23,7 +23,8 @@ holding per cell a value v in [0, 1] and a confidence c in [0, 1] (c = 0: never 
   with ``radius_m`` > 0, the median value of the seen cells within that radius (the code
   uses 0.5 m); 0.0 outside the grid or where nothing was seen.
 - Growth (:func:`reseat`): the occupancy grid's origin moves in whole cells; the map is
-  re-seated on the new origin and shape, old cells keeping their values.
+  re-seated on the new origin and shape, old cells keeping their values
+  (:func:`reseat_mask` moves an older frame's seen cells the same way).
 """
 
 from __future__ import annotations
@@ -181,19 +182,45 @@ def value_at(vm: ValueMap, xy: tuple[float, float], radius_m: float = 0.0) -> fl
     return float(np.median(picked)) if picked.size else 0.0
 
 
+def _offset(origin_from: tuple[float, float], origin_to: tuple[float, float],
+            cell_m: float) -> tuple[int, int]:
+    """(dr, dc): an index on ``origin_from`` plus (dr, dc) is the same cell on ``origin_to``
+    (whole cells apart)."""
+    shift = [(origin_from[i] - origin_to[i]) / cell_m for i in (1, 0)]  # (rows, cols)
+    if any(abs(s - round(s)) > _WHOLE_CELL_TOL for s in shift):
+        raise ValueError(f"origin_xy_m: must be whole cells ({cell_m} m) from "
+                         f"{origin_from}, got {origin_to}")
+    return round(shift[0]), round(shift[1])
+
+
+def _move(old: np.ndarray, out: np.ndarray, dr: int, dc: int) -> np.ndarray:
+    """Copy ``old`` into ``out`` shifted by (dr, dc); what falls outside is dropped."""
+    rows, cols = out.shape
+    r0, r1 = max(0, dr), min(rows, old.shape[0] + dr)
+    c0, c1 = max(0, dc), min(cols, old.shape[1] + dc)
+    if r0 < r1 and c0 < c1:
+        out[r0:r1, c0:c1] = old[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+    return out
+
+
 def reseat(vm: ValueMap, origin_xy_m: tuple[float, float], shape: tuple[int, int]) -> ValueMap:
     """The map on a new ``origin_xy_m`` (whole cells away) and ``shape``, same cell size:
     cells present in both keep v and c, new cells are unseen, cells left out are dropped."""
     rows, cols = _check_shape(shape)
-    shift = [(vm.origin_xy_m[i] - origin_xy_m[i]) / vm.cell_m for i in (1, 0)]  # (rows, cols)
-    if any(abs(s - round(s)) > _WHOLE_CELL_TOL for s in shift):
-        raise ValueError(f"origin_xy_m: must be whole cells ({vm.cell_m} m) from "
-                         f"{vm.origin_xy_m}, got {origin_xy_m}")
-    dr, dc = (round(s) for s in shift)  # new index = old index + (dr, dc)
+    dr, dc = _offset(vm.origin_xy_m, origin_xy_m, vm.cell_m)
     out = empty((float(origin_xy_m[0]), float(origin_xy_m[1])), vm.cell_m, (rows, cols))
-    r0, r1 = max(0, dr), min(rows, vm.shape[0] + dr)
-    c0, c1 = max(0, dc), min(cols, vm.shape[1] + dc)
-    if r0 < r1 and c0 < c1:
-        out.value[r0:r1, c0:c1] = vm.value[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
-        out.confidence[r0:r1, c0:c1] = vm.confidence[r0 - dr:r1 - dr, c0 - dc:c1 - dc]
+    _move(vm.value, out.value, dr, dc)
+    _move(vm.confidence, out.confidence, dr, dc)
     return out
+
+
+def reseat_mask(mask: np.ndarray, origin_xy_m: tuple[float, float],
+                to_origin_xy_m: tuple[float, float], shape: tuple[int, int],
+                cell_m: float) -> np.ndarray:
+    """A bool mask on the grid at ``origin_xy_m`` moved onto the grid at ``to_origin_xy_m``
+    of ``shape`` (whole cells away, same cell size), like :func:`reseat`: e.g. the cells an
+    older frame saw, on the grid of today."""
+    _check_cell(cell_m)
+    dr, dc = _offset(tuple(origin_xy_m), tuple(to_origin_xy_m), cell_m)
+    return _move(np.asarray(mask, dtype=bool), np.zeros(_check_shape(shape), dtype=bool),
+                 dr, dc)

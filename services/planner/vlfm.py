@@ -94,7 +94,9 @@ class FrameValues:
         self.scored = self.unscored = 0
 
     def observe(self, state: MapState) -> None:
-        """Fuse this step's frame score (``state.frame_score``) into the value map."""
+        """Fuse the frame scores landing at this step (``state.frames``) into the value map,
+        each over the cells its own frame saw, from its own pose and its step's occupancy
+        (with ``answer_latency_steps`` k > 0 the score of step t lands at t + k)."""
         grid = state.grid
         if grid is None or state.pose is None:
             return
@@ -103,16 +105,20 @@ class FrameValues:
             self.map = vmap.empty(origin, grid.cell_m, grid.shape)
         elif self.map.origin_xy_m != origin or self.map.shape != grid.shape:
             self.map = vmap.reseat(self.map, origin, grid.shape)
-        if state.frame_score is None:
-            self.unscored += 1
-            return
         hfov = math.radians(self.task.hfov_deg)
-        pose = (state.pose.x, state.pose.y)
-        seen = visible_cells(state.states, origin, grid.cell_m, pose, state.pose.yaw_rad, hfov,
-                             self.task.max_depth_m, self.s.rays)
-        self.map = vmap.update(self.map, state.frame_score, pose, state.pose.yaw_rad, hfov,
-                               self.task.max_depth_m, seen, self.s.min_confidence)
-        self.scored += 1
+        for frame in state.frames:
+            if frame.score is None:
+                self.unscored += 1
+                continue
+            pose = (frame.pose.x, frame.pose.y)
+            seen = visible_cells(frame.states, frame.origin_xy, frame.cell_m, pose,
+                                 frame.pose.yaw_rad, hfov, self.task.max_depth_m, self.s.rays)
+            if frame.origin_xy != origin or seen.shape != grid.shape:
+                seen = vmap.reseat_mask(seen, frame.origin_xy, origin, grid.shape,
+                                        grid.cell_m)
+            self.map = vmap.update(self.map, frame.score, pose, frame.pose.yaw_rad, hfov,
+                                   self.task.max_depth_m, seen, self.s.min_confidence)
+            self.scored += 1
 
     def value(self, frontier: Frontier) -> float:
         """The median value of the seen cells within ``radius_m`` of the frontier's centre."""

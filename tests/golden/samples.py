@@ -162,7 +162,7 @@ SAMPLES: dict[str, m.Message] = {
         choices={"visit_zone": 2, "visit_unexplored": 1},
         as_greedy={"visit_zone/same": 2, "visit_unexplored/different": 1},
         watchdogs={"frontiers_given_up": 1, "spots_given_up": 1},
-        act_ms_p50=3.5, act_ms_p90=12.25),
+        act_ms_p50=3.5, act_ms_p90=12.25, answer_waits={"priors": 2}),
     "gateway_stats_request": m.GatewayStatsRequest(),
     "gateway_stats": m.GatewayStats(
         queue_depth=2, in_flight=1, max_queue=32, cache_hit_rate=0.5, cache_entries=10,
