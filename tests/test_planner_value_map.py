@@ -149,7 +149,8 @@ def test_reseat_mask_moves_a_seen_mask_as_reseat_moves_the_map():
     mask[2, 3] = mask[8, 8] = True
     # old (r, c) -> new (r + 1, c + 2), as in the test above
     grown = reseat_mask(mask, (0.0, 0.0), (-2.0, -1.0), (11, 12), 1.0)
-    assert grown.shape == (11, 12) and set(zip(*np.nonzero(grown), strict=True)) == {(3, 5), (9, 10)}
+    assert grown.shape == (11, 12)
+    assert set(zip(*np.nonzero(grown), strict=True)) == {(3, 5), (9, 10)}
     cut = reseat_mask(mask, (0.0, 0.0), (3.0, 3.0), (3, 3), 1.0)
     assert not cut.any()                       # both cells fall outside
     with pytest.raises(ValueError, match="^origin_xy_m:"):
