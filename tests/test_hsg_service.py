@@ -171,7 +171,7 @@ def test_a_gateway_that_never_answers_does_not_delay_the_graph(run, tmp_path):
             zones = [n for n in graph.nodes if n.layer == "zone"]
             assert zones and all(z.description_source == "composed" for z in zones)
             assert all(z.description.startswith("zone with") for z in zones)
-            assert hsg._describing  # captions asked for, still waiting on the gateway
+            assert hsg.describer.pending  # captions asked for, still waiting on the gateway
         finally:
             await hsg.stop()
             await node.close()

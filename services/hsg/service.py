@@ -11,14 +11,14 @@ The gateway is never waited on past a bound:
   (so lockstep runs are reproducible when the gateway is up); late ones are folded into
   the next rebuild, missing ones count as no semantic term (a factor of 1);
 - zone captions (``caption`` on the keyframe that shows most of the zone's objects, plus
-  the objects) and then region summaries (``summarize`` of the zones' descriptions) are
-  asked for after each rebuild, and the snapshot waits for them at most
-  ``describe_wait_s`` in all (so that, with the gateway up, the same episode gives the same
-  graphs). Late ones go on in the background; until they answer, a node carries its
-  composed description, and when they answer the snapshot is published again with the
-  same step and a higher version. A caption's embedding becomes the zone's e_i for the
-  region clustering. ``describe_wait_s: 0`` publishes at once and describes in the
-  background only.
+  the objects) and then region summaries (``summarize`` of the zones' descriptions;
+  :mod:`services.hsg.describer`) are asked for after each rebuild, and the snapshot waits
+  for them at most ``describe_wait_s`` in all (so that, with the gateway up, the same
+  episode gives the same graphs). Late ones go on in the background; until they answer, a
+  node carries its composed description, and when they answer the snapshot is published
+  again with the same step and a higher version. A caption's embedding becomes the zone's
+  e_i for the region clustering. ``describe_wait_s: 0`` publishes at once and describes in
+  the background only.
 
 With ``answer_latency_steps`` k > 0 (issue 24), nothing waits on the gateway and the graphs
 are the same whatever its speed: embeddings, captions and summaries asked for at the
@@ -48,9 +48,7 @@ from hsgnav.contracts.messages import (
     ErrorCode,
     GraphEdge,
     GraphNode,
-    KeyframeRequest,
     MapUpdate,
-    ObjectBrief,
     ObjectInstance,
     SceneGraph,
     SceneGraphRequest,
@@ -63,6 +61,7 @@ from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError, ServiceFault
 from hsgnav.runtime.service import Service, service_main
 from services.hsg.clustering import AffinityParams
+from services.hsg.describer import LAYERS, Describer
 from services.hsg.graph import HsgBuilder, HsgSettings, HsgState, ObjectView, object_description
 
 log = logging.getLogger(__name__)
@@ -158,10 +157,9 @@ class HsgService(Service[HsgConfig]):
         self._undrawn: tuple[MapUpdate, HsgState] | None = None
         self._text_vectors: dict[str, np.ndarray] = {}
         self._embedding_task: asyncio.Task | None = None
-        self._describing: dict[str, asyncio.Task] = {}
         self._recording = None
         self._republish_task: asyncio.Task | None = None
-        self._holding = False
+        self.describer: Describer | None = None
         # k > 0 (module docstring): the answers in flight, by (kind, node id or texts,
         # members), and each landing's (text, backend, vector) or vectors
         self._answers: Arrivals | None = (
@@ -172,12 +170,16 @@ class HsgService(Service[HsgConfig]):
     async def start(self, node: Node) -> None:
         await super().start(node)
         self.gateway = GatewayClient(node, deadline_s=self.config.gateway_deadline_s)
+        self.describer = Describer(node, self.gateway, self.config.max_description_tasks,
+                                   on_described=self._republish)
         self._map_updates = node.subscribe(channel("mapper.update"))
         self._graphs = node.publisher(channel("hsg.graph"))
         node.serve(channel("hsg.snapshot"), self.snapshot)
 
     async def stop(self) -> None:
-        for task in [*self._describing.values(), self._embedding_task, self._republish_task]:
+        if self.describer is not None:
+            self.describer.cancel()
+        for task in [self._embedding_task, self._republish_task]:
             if task is not None:
                 task.cancel()
         if self._undrawn is not None:
@@ -221,10 +223,8 @@ class HsgService(Service[HsgConfig]):
 
     def _start_episode(self, uid: str, resume: bool = True) -> None:
         self._close_recording()
-        for task in [*self._describing.values(), self._republish_task]:
-            if task is not None:
-                task.cancel()
-        self._describing.clear()
+        if self._republish_task is not None:
+            self._republish_task.cancel()
         if self._answers is not None:
             self._answers.clear()
         self.map = MapSnapshot(uid)
@@ -235,6 +235,8 @@ class HsgService(Service[HsgConfig]):
         self._rebuilds = 0
         self._undrawn = None
         restored = self._restore(uid) if resume else None
+        if self.describer is not None:    # None before start (a test restoring a state)
+            self.describer.reset(self.builder, self.map)
         if restored:
             log.info("episode %s: resumed from %s (version %d)", uid, restored,
                      self.builder.version)
@@ -258,10 +260,10 @@ class HsgService(Service[HsgConfig]):
         processing_ms = (time.perf_counter() - start) * 1000.0
         self.node.count("hsg.updates")
         if self.config.describe and self.config.describe_wait_s > 0:
-            await self._describe_before_publishing(state)
+            await self.describer.before_publishing(state, self.config.describe_wait_s)
         await self._publish(state, processing_ms)
         if self.config.describe and self.config.describe_wait_s <= 0:
-            self._describe(state)
+            self.describer.in_background(state)
         await self._draw(update, state)
 
     async def _rebuild_later_answers(self, update: MapUpdate, grid: np.ndarray,
@@ -290,13 +292,12 @@ class HsgService(Service[HsgConfig]):
         self.node.count("hsg.updates")
         if self.config.describe:
             asked = {(kind, node) for kind, node, _ in in_flight}
-            for kind, layer, fetch in (("caption", "zone", self._fetch_caption),
-                                       ("summary", "region", self._fetch_summary)):
+            for kind, layer in LAYERS:
                 for node_id in self.builder.stale(layer):
                     if (kind, node_id) not in asked:
                         members = frozenset(state.nodes[node_id].objects)
                         self._answers.ask(step, (kind, node_id, members),
-                                          fetch(state, node_id))
+                                          self.describer.fetch(kind, state, node_id))
         await self._publish(state, processing_ms)
         await self._draw(update, state)
 
@@ -314,7 +315,7 @@ class HsgService(Service[HsgConfig]):
                 for text, vector in zip(subject, vectors, strict=True):
                     self._text_vectors[text] = np.array(vector, np.float32)
             else:
-                self._apply_description(kind, subject, members, *answer)
+                self.describer.apply(kind, subject, members, *answer)
 
     async def _draw(self, update: MapUpdate, state: HsgState, final: bool = False) -> None:
         """The PNG and the .rrd of this rebuild, in a worker thread (never before the
@@ -350,7 +351,7 @@ class HsgService(Service[HsgConfig]):
     async def _publish(self, state: HsgState, processing_ms: float) -> None:
         self.version += 1
         message = graph_message(self.map.episode_uid, state, self.version, processing_ms,
-                                len(self._describing))
+                                self.describer.pending if self.describer else 0)
         self.latest = message
         self._persist(message)  # first: whatever was published survives a restart
         await self._graphs.put(message)
@@ -385,118 +386,10 @@ class HsgService(Service[HsgConfig]):
         for text, vector in zip(texts, vectors, strict=True):
             self._text_vectors[text] = np.array(vector, np.float32)
 
-    # --- descriptions --------------------------------------------------------------------
-    async def _describe_before_publishing(self, state: HsgState) -> None:
-        """Captions, then summaries (which read the captions), waited for at most
-        ``describe_wait_s`` together; what answers in time is in the next publication."""
-        deadline = asyncio.get_running_loop().time() + self.config.describe_wait_s
-        self._holding = True
-        try:
-            for layer, describe in (("zone", self._caption_zone),
-                                    ("region", self._summarize_region)):
-                for node_id in self.builder.stale(layer):
-                    self._spawn_description(node_id, describe(state, node_id))
-                pending = set(self._describing.values())
-                remaining = deadline - asyncio.get_running_loop().time()
-                if pending and remaining > 0:
-                    await asyncio.wait(pending, timeout=remaining)
-                if any(not t.done() for t in pending):
-                    self.node.count("hsg.descriptions_late")
-        finally:
-            self._holding = False
-
-    def _describe(self, state: HsgState) -> None:
-        for zone_id in self.builder.stale("zone"):
-            self._spawn_description(zone_id, self._caption_zone(state, zone_id))
-        for region_id in self.builder.stale("region"):
-            self._spawn_description(region_id, self._summarize_region(state, region_id))
-
-    def _spawn_description(self, node_id: str, coro) -> None:
-        if node_id in self._describing or len(self._describing) >= \
-                self.config.max_description_tasks:
-            coro.close()
-            return
-        task = asyncio.ensure_future(coro)
-        self._describing[node_id] = task
-        task.add_done_callback(lambda _t, n=node_id: self._describing.pop(n, None))
-
-    async def _caption_zone(self, state: HsgState, zone_id: str) -> None:
-        members = frozenset(state.nodes[zone_id].objects)
-        try:
-            answer = await self._fetch_caption(state, zone_id)
-        except RpcError as exc:
-            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
-            return
-        self._apply_description("caption", zone_id, members, *answer)
-        await self._republish()
-
-    async def _summarize_region(self, state: HsgState, region_id: str) -> None:
-        members = frozenset(state.nodes[region_id].objects)
-        try:
-            answer = await self._fetch_summary(state, region_id)
-        except RpcError as exc:
-            self.node.count(f"hsg.gateway_errors.{exc.code.value}")
-            return
-        self._apply_description("summary", region_id, members, *answer)
-        await self._republish()
-
-    async def _fetch_caption(self, state: HsgState, zone_id: str
-                             ) -> tuple[str, str, list[float] | None]:
-        """The gateway's caption of a zone (the keyframe that shows most of its objects,
-        and the objects), its backend, and the caption's embedding."""
-        zone = state.nodes[zone_id]
-        objects = [self.map.objects[i] for i in zone.objects if i in self.map.objects]
-        image = await self._best_keyframe(objects)
-        briefs = [ObjectBrief(label=o.label, color_name=o.color_name,
-                              confidence=o.label_confidence,
-                              centroid_xy_m=(o.centroid_xyz_m[0], o.centroid_xyz_m[1]))
-                  for o in objects]
-        reply = await self.gateway.caption(image_jpeg=image, objects=briefs,
-                                           context=zone.description)
-        vectors, _ = await self.gateway.embed([reply.text])
-        return reply.text, reply.meta.backend, vectors[0]
-
-    async def _fetch_summary(self, state: HsgState, region_id: str
-                             ) -> tuple[str, str, list[float] | None]:
-        """The gateway's summary of a region's zone descriptions, and its backend."""
-        region = state.nodes[region_id]
-        texts = [state.nodes[z].description for z in region.children if z in state.nodes]
-        reply = await self.gateway.summarize(texts or [region.description])
-        return reply.text, reply.meta.backend, None
-
-    def _apply_description(self, kind: str, node_id: str, members: frozenset[int], text: str,
-                           backend: str, vector: list[float] | None) -> None:
-        """A caption (with its embedding, the zone's e_i) or a summary, into the builder
-        (which keeps it while the node's membership stays close to ``members``)."""
-        self.builder.describe(node_id, text, backend, members)
-        if vector is not None:
-            self.builder.set_embedding(node_id, vector)
-        self.node.count("hsg.captions" if kind == "caption" else "hsg.summaries")
-
-    async def _best_keyframe(self, objects: list[ObjectInstance]) -> bytes:
-        """The keyframe showing most of the zone's objects (ties: the latest); b"" if none
-        or the mapper cannot give it. (The paper maximises the zone's area in view; the
-        keyframes record which objects they show, not which cells.)"""
-        votes: dict[int, int] = {}
-        for obj in objects:
-            for kf in obj.keyframe_ids:
-                votes[kf] = votes.get(kf, 0) + 1
-        if not votes:
-            return b""
-        best = max(votes, key=lambda k: (votes[k], k))
-        try:
-            keyframe = await self.node.request(channel("mapper.keyframe"), KeyframeRequest(
-                episode_uid=self.map.episode_uid, keyframe_id=best), 5.0)
-        except RpcError as exc:
-            self.node.count(f"hsg.keyframe_errors.{exc.code.value}")
-            return b""
-        return keyframe.rgb_jpeg
-
     async def _republish(self) -> None:
         """Publish the current graph again with the descriptions that came in; answers that
-        land within ``REPUBLISH_DELAY_S`` of each other share one publication."""
-        if self._holding:
-            return   # a publication is about to go out with this description in it
+        land within ``REPUBLISH_DELAY_S`` of each other share one publication. (The
+        describer does not call it while a publication is held for descriptions.)"""
         if self._republish_task is not None and not self._republish_task.done():
             return
         self._republish_task = asyncio.ensure_future(self._republish_later())
