@@ -17,9 +17,18 @@ Never blocking the caller:
   ``invalid_answer``, ``bad_request``) so that callers fall back.
 
 Answers go through a persistent content-addressed cache (:mod:`.cache`), so a rerun makes
-no inference call and answers identically; ``embed`` is cached per text. Queue depth,
-latency percentiles, cache hit rate and error counts are in ``@rpc/stats`` (and, as
-counters, in ``@rpc/info``).
+no inference call and answers identically; ``embed`` is cached per text.
+
+Single flight (:mod:`.flights`, ``deduplicate``, on by default): a request identical to one
+still in flight (the same cache key: procedure, backend, model, fingerprint and body) is
+not sent to the backend again but waits on that call, within its own deadline, and gets
+its answer or its typed error; its ``AnswerMeta`` says ``cached=False`` with its own
+latency, and it is counted as ``vlm.{procedure}.deduplicated``. The shared call is a task
+of its own, bounded by the first request's deadline; a cancelled caller never cancels it
+under the others. ``embed`` requests are not merged (their cache is per text).
+
+Queue depth, latency percentiles, cache hit rate and error counts are in ``@rpc/stats``
+(and, as counters with the deduplicated requests, in ``@rpc/info``).
 """
 
 from __future__ import annotations
@@ -66,6 +75,7 @@ from services.vlm_gateway.backends.offline import OfflineBackend
 from services.vlm_gateway.backends.openai import OpenAIBackend, OpenAISettings
 from services.vlm_gateway.cache import AnswerCache, cache_key
 from services.vlm_gateway.errors import GatewayError
+from services.vlm_gateway.flights import Flights
 
 log = logging.getLogger(__name__)
 
@@ -81,7 +91,8 @@ class GatewayConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     openai: OpenAISettings = msgspec.field(default_factory=OpenAISettings)
     minilm: MiniLMSettings = msgspec.field(default_factory=MiniLMSettings)
     cache_path: str = "runs/cache/vlm_gateway.sqlite"   # "" keeps the cache in memory
-    cache_enabled: bool = True               # false: every request goes to its backend
+    cache_enabled: bool = True               # false: no answer is stored or read
+    deduplicate: bool = True                 # identical requests in flight share one call
     max_queue: int = 32                      # requests waiting for backend slots, in all
 
     def __post_init__(self) -> None:
@@ -127,6 +138,7 @@ class _ProcedureStats:
         self.requests = 0
         self.answered = 0
         self.cache_hits = 0
+        self.deduplicated = 0      # requests that waited on an identical one's call
         self.errors: collections.Counter[str] = collections.Counter()
         self.latencies_ms: collections.deque[float] = collections.deque(maxlen=LATENCY_WINDOW)
 
@@ -171,6 +183,7 @@ class Gateway:
         self.slot_counts = {name: _slots(b, config) for name, b in self.backends.items()}
         self.slots = {name: asyncio.Semaphore(n) for name, n in self.slot_counts.items()}
         self.cache = AnswerCache(config.cache_path or None, enabled=config.cache_enabled)
+        self.flights = Flights()
         self.waiting = 0
         self.in_flight = 0
         self.stats = {p: _ProcedureStats() for p in PROCEDURES}
@@ -182,6 +195,7 @@ class Gateway:
                 await load()
 
     async def close(self) -> None:
+        self.flights.cancel_all()
         for backend in self.backends.values():
             await backend.aclose()
         self.cache.close()
@@ -286,6 +300,7 @@ class Gateway:
         for p, s in self.stats.items():
             out[f"vlm.{p}.requests"] = s.requests
             out[f"vlm.{p}.answered"] = s.answered
+            out[f"vlm.{p}.deduplicated"] = s.deduplicated
             for code, n in s.errors.items():
                 out[f"vlm.{p}.errors.{code}"] = n
         return out
@@ -293,6 +308,9 @@ class Gateway:
     # --- machinery -------------------------------------------------------------------
     async def _answer(self, procedure: str, request: Any, value_type: Any,
                       call: Callable[[Backend, float], Awaitable[Any]]) -> tuple[Any, AnswerMeta]:
+        """``request`` answered from the cache, else by the call in flight for the same key
+        (a follower, counted), else by a new call of its backend that others may join; the
+        value and its meta, or the typed error counted in the procedure's stats."""
         start = time.monotonic()
         stats = self.stats[procedure]
         stats.requests += 1
@@ -303,13 +321,29 @@ class Gateway:
         if value is not None:
             stats.cache_hits += 1
             return value, self._done(stats, backend, start, cached=True)
+        flight = self.flights.join(key) if self.config.deduplicate else None
+        if flight is not None:
+            stats.deduplicated += 1
+        else:
+            flight = self.flights.start(key if self.config.deduplicate else None,
+                                        self._fetch(procedure, key, backend, start,
+                                                    request.deadline_ms, call))
         try:
-            value = await self._call(backend, start, request.deadline_ms, call)
+            value = await self.flights.wait(
+                flight, start + request.deadline_ms / 1000.0,
+                f"{backend.name} did not answer within {request.deadline_ms} ms")
         except GatewayError as exc:
             self._failed(stats, exc)
             raise
-        self.cache.put(key, procedure, backend.name, backend.model, value)
         return value, self._done(stats, backend, start, cached=False)
+
+    async def _fetch(self, procedure: str, key: str, backend: Backend, start: float,
+                     deadline_ms: int, call: Callable[[Backend, float], Awaitable[Any]]
+                     ) -> Any:
+        """The backend's answer under the leader's deadline, stored in the cache."""
+        value = await self._call(backend, start, deadline_ms, call)
+        self.cache.put(key, procedure, backend.name, backend.model, value)
+        return value
 
     async def _call(self, backend: Backend, start: float, deadline_ms: int,
                     call: Callable[[Backend, float], Awaitable[Any]]) -> Any:
