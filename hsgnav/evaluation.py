@@ -47,7 +47,7 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -400,8 +400,10 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     run_dir.mkdir(parents=True, exist_ok=True)
     partial = run_dir / "episodes.partial.jsonl"
     commit = code_version()
+    settings = environment_settings({**os.environ, **(extra_env or {})})
     kept = {}
     if resume:
+        check_resume_settings(run_dir / "run.json", settings)
         # lines written before they recorded their commit take the earlier run.json's
         earlier = _recorded_commit(run_dir / "run.json")
         kept = read_result_lines(run_dir / "episodes.jsonl", episodes, earlier)
@@ -417,7 +419,8 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     if not todo:
         return _finish(spec, episodes, list(kept.values()), run_dir=run_dir,
                        scenes_dir=scenes_dir, detector=detector, workers=0,
-                       max_steps=max_steps, wall_s=0.0, pictures=False, commit=commit)
+                       max_steps=max_steps, wall_s=0.0, pictures=False, commit=commit,
+                       settings=settings)
     episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
     pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
@@ -457,13 +460,15 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     return _finish(spec, episodes_all, [*kept.values(), *new], run_dir=run_dir,
                    scenes_dir=scenes_dir, detector=detector, workers=len(chunks),
                    max_steps=max_steps, wall_s=time.monotonic() - start,
-                   pictures=pictures, commit=commit, drawn=new, counters=counters)
+                   pictures=pictures, commit=commit, drawn=new, counters=counters,
+                   settings=settings)
 
 
 def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_dir: Path,
             scenes_dir: Path, detector: str, workers: int, max_steps: int, wall_s: float,
             pictures: bool, commit: str | None, drawn: list | None = None,
-            counters: dict[str, dict[str, int]] | None = None) -> list:
+            counters: dict[str, dict[str, int]] | None = None,
+            settings: dict[str, str] | None = None) -> list:
     """The run's files, in the episode file's order; the partial file goes."""
     from hsgnav.report import (
         SUMMARY_HEADER,
@@ -479,6 +484,7 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     (run_dir / "run.json").write_text(json.dumps(
         {**spec.describe(), "detector": detector, "workers": workers,
          "commit": commit, "environment": environment(),
+         "environment_settings": settings or {},
          # the commit that ran each episode: more than one after a --resume at other code
          "episode_commits": episode_commits(results),
          "max_steps": max_steps, "wall_s": round(wall_s, 1),
@@ -496,6 +502,34 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     print(markdown_table(SUMMARY_HEADER, summary_rows(spec.name, summary)))
     print(f"{len(results)} episodes in {wall_s:.1f} s")
     return results
+
+
+def environment_settings(environ: Mapping[str, str]) -> dict[str, str]:
+    """The ``HSGNAV_*`` settings a run's processes got from the caller's environment (its
+    frame size, ``HSGNAV_REALTIME_HZ``, ``HSGNAV_ANSWER_LATENCY_STEPS`` ...): recorded in
+    ``run.json``, since they change the episodes as much as the run's own keys do. A value
+    under the current folder is written relative to it (no path of this machine)."""
+    here = os.getcwd().rstrip(os.sep) + os.sep
+    return {k: v.replace(here, "") for k, v in sorted(environ.items())
+            if k.startswith("HSGNAV_") and k != "HSGNAV_ROBOT"}
+
+
+def check_resume_settings(run_json: Path, settings: dict[str, str]) -> None:
+    """A ``--resume`` must run the rest under the settings of what it keeps: RunSpecError
+    naming the first setting that differs from the earlier ``run.json``'s (one written
+    before it recorded them is not checked)."""
+    try:
+        earlier = json.loads(run_json.read_text(encoding="utf-8")).get("environment_settings")
+    except (OSError, ValueError, AttributeError):
+        return
+    if not isinstance(earlier, dict) or earlier == settings:
+        return
+    for key in sorted({*earlier, *settings}):
+        if earlier.get(key) != settings.get(key):
+            raise RunSpecError(
+                f"--resume {run_json.parent.name}: {key} is {settings.get(key, '(unset)')!r} "
+                f"here and was {earlier.get(key, '(unset)')!r} in the episodes kept "
+                f"({run_json}); set it as before, or run into another --out")
 
 
 def _recorded_commit(run_json: Path) -> str | None:

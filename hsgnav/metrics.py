@@ -60,11 +60,12 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
                     trajectory_xy_m: list[tuple[float, float]] | None = None,
                     target_seen_step: int = -1, min_dtg_m: float = -1.0,
                     stalled_steps: int = 0, end_reason: str = "",
-                    max_steps: int = 0) -> EpisodeMetrics:
+                    max_steps: int = 0, idle_steps: int = 0) -> EpisodeMetrics:
     """The wire message of one finished episode, from the raw quantities it produced.
 
-    The last five (see EpisodeMetrics) feed :func:`failure_category`; their defaults
-    mean "not recorded"."""
+    The five from ``target_seen_step`` on (see EpisodeMetrics) feed
+    :func:`failure_category`; their defaults mean "not recorded". ``idle_steps``: real time's
+    ticks without an action."""
     s1 = success(stop_called, dtg_m, success_distance_m)
     s2 = success(stop_called, dtg_m, 0.2)
     return EpisodeMetrics(
@@ -75,7 +76,8 @@ def episode_metrics(*, episode_uid: str, episode_id: str, scene_id: str,
         path_length_m=path_length_m, steps=steps, collisions=collisions,
         stop_called=bool(stop_called), trajectory_xy_m=list(trajectory_xy_m or []),
         target_seen_step=int(target_seen_step), min_dtg_m=float(min_dtg_m),
-        stalled_steps=int(stalled_steps), end_reason=end_reason, max_steps=int(max_steps))
+        stalled_steps=int(stalled_steps), end_reason=end_reason, max_steps=int(max_steps),
+        idle_steps=int(idle_steps))
 
 
 def mean_ci95(values, bounds: tuple[float, float] = UNBOUNDED) -> dict[str, Any]:

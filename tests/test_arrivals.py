@@ -56,3 +56,18 @@ def test_a_failed_answer_lands_as_its_exception_and_clear_drops_what_is_in_fligh
     run(main(), timeout_s=10)
     with pytest.raises(ValueError, match="latency_steps: must be >= 0"):
         Arrivals(-1)
+
+
+def test_in_real_time_answers_land_when_they_have_arrived_and_nothing_is_waited_for(run):
+    async def main():
+        waits = []
+        arrivals = Arrivals(3, on_wait=lambda: waits.append(1), as_they_come=True)
+        arrivals.ask(10, "slow", answer("a", delay_s=0.2))
+        arrivals.ask(10, "fast", answer("b"))
+        await asyncio.sleep(0.05)
+        assert [x.key for x in await arrivals.land(10)] == ["fast"]   # before its k
+        assert await arrivals.land(20) == [] and arrivals.in_flight() == ["slow"]
+        await asyncio.sleep(0.3)
+        assert [x.value for x in await arrivals.land(21)] == ["a"]
+        assert waits == []
+    run(main(), timeout_s=10)

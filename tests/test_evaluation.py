@@ -131,3 +131,28 @@ def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
 
     monkeypatch.setattr(evaluation.subprocess, "run", no_git)
     assert code_version() is None
+
+
+def test_settings_from_the_environment_are_recorded_and_a_resume_must_keep_them(tmp_path,
+                                                                                 monkeypatch):
+    import json
+
+    from hsgnav.evaluation import RunSpecError, check_resume_settings, environment_settings
+
+    monkeypatch.chdir(tmp_path)
+    env = {"HSGNAV_REALTIME_HZ": "2", "HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_ROBOT": "r3",
+           "HSGNAV_VLM_GATEWAY__CACHE_PATH": str(tmp_path / "c.sqlite"), "PATH": "/bin"}
+    settings = environment_settings(env)
+    assert settings == {"HSGNAV_REALTIME_HZ": "2", "HSGNAV_SIM__WIDTH_PX": "320",
+                        "HSGNAV_VLM_GATEWAY__CACHE_PATH": "c.sqlite"}
+    run_json = tmp_path / "run.json"
+    check_resume_settings(run_json, settings)                 # nothing earlier: fine
+    run_json.write_text(json.dumps({"commit": "x"}))
+    check_resume_settings(run_json, settings)                 # written before they were
+    run_json.write_text(json.dumps({"environment_settings": settings}))
+    check_resume_settings(run_json, settings)
+    with pytest.raises(RunSpecError, match="HSGNAV_REALTIME_HZ is '0' here and was '2'"):
+        check_resume_settings(run_json, {**settings, "HSGNAV_REALTIME_HZ": "0"})
+    with pytest.raises(RunSpecError, match="HSGNAV_SIM__WIDTH_PX is '\\(unset\\)' here"):
+        check_resume_settings(run_json, {"HSGNAV_REALTIME_HZ": "2",
+                                         "HSGNAV_VLM_GATEWAY__CACHE_PATH": "c.sqlite"})

@@ -249,3 +249,39 @@ def test_a_frame_score_lands_latency_steps_later_with_the_pose_and_map_of_its_st
         assert frame.states is now._map.states and not counts
         assert now._summary().answer_waits == {}
     run(main(), timeout_s=30)
+
+
+def test_in_real_time_an_episode_runs_on_the_sims_clock_and_the_planner_keeps_up(run):
+    """realtime_hz 4, fbe (no gateway): the episode advances on its own; every step is a
+    tick (a quarter second), the planner's actions land at most ticks, and the ticks it
+    missed are counted in idle_steps, never waited for."""
+    import time
+
+    from services.mapper.service import MapperConfig, MapperService
+    from tests.test_sim_service import start_sim
+
+    async def main():
+        node = await open_node()
+        sim = await start_sim(node, width_px_override=320, realtime_hz=4.0)
+        mapper = MapperService(MapperConfig(robot=node.robot, detector="perfect",
+                                            realtime_hz=4.0))
+        await start_service(mapper, node)
+        node.spawn(mapper.run())
+        planner = PlannerService(PlannerConfig(robot=node.robot, agent="fbe",
+                                               realtime_hz=4.0))
+        await start_service(planner, node)
+        node.spawn(planner.run())
+        try:
+            start = time.monotonic()
+            (result,) = await Runner(node, max_steps=40).run(EPISODES[:1])
+            wall = time.monotonic() - start
+            assert result.error is None, result.error
+            metrics = result.metrics
+            assert metrics.end_reason in ("stop", "max_steps")
+            assert wall >= 0.9 * metrics.steps / 4.0          # one step a tick, no faster
+            assert metrics.idle_steps < metrics.steps / 2       # it acted at most ticks
+            assert sim.node.counters.get("sim.realtime.idle_ticks", 0) == metrics.idle_steps
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main(), timeout_s=120)

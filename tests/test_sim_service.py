@@ -214,3 +214,44 @@ def test_copied_scene_dir_is_all_the_sim_needs(tmp_path, run):
             await sim.stop()
             await node.close()
     run(main())
+
+
+def test_in_real_time_the_clock_steps_the_robot_and_a_missing_action_is_a_still_tick(run):
+    """realtime_hz 5: the action of the current step is queued and applied at the next
+    tick; a tick with none keeps the robot where it is (idle_steps), a late action is
+    dropped, and the step budget runs on without any request."""
+    async def main():
+        node = await open_node()
+        sim = await start_sim(node, realtime_hz=5.0)
+        try:
+            obs_sub = node.subscribe(channel("sim.observation"))
+            status = node.subscribe(channel("sim.episode_status"))
+            req = reset_request()
+            reply = await node.request(channel("sim.reset"), m.ResetRequest(
+                episode=req.episode, max_steps=4), 30)
+            uid = reply.info.episode_uid
+            assert (await obs_sub.get(timeout_s=10)).step == 0
+            taken = await node.request(channel("sim.step"), m.StepRequest(
+                episode_uid=uid, step=0, action=m.Action.MOVE_FORWARD), 30)
+            assert taken.queued and taken.step == 0 and not taken.done
+            first = await obs_sub.get(timeout_s=10)          # the tick applied it
+            assert first.step == 1 and first.pose.x_m == pytest.approx(1.75)
+            late = await node.request(channel("sim.step"), m.StepRequest(
+                episode_uid=uid, step=0, action=m.Action.TURN_LEFT), 30)
+            assert not late.queued
+            # no more actions: ticks 2, 3 and 4 are idle; the budget of 4 ends the episode
+            steps = [(await obs_sub.get(timeout_s=10)) for _ in range(3)]
+            assert [o.step for o in steps] == [2, 3, 4] and steps[-1].done
+            assert all(o.pose == first.pose for o in steps)
+            while not (await status.get(timeout_s=10)).done:
+                pass
+            metrics = await node.request(channel("sim.metrics"),
+                                         m.MetricsRequest(episode_uid=uid))
+            assert (metrics.steps, metrics.idle_steps, metrics.end_reason) == (4, 3, "max_steps")
+            counters = sim.node.counters
+            assert counters["sim.realtime.idle_ticks"] == 3
+            assert counters["sim.realtime.late_actions"] == 1
+        finally:
+            await sim.stop()
+            await node.close()
+    run(main(), timeout_s=60)

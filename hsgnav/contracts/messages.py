@@ -168,6 +168,9 @@ class StepReply(Message):
     collided: bool
     done: bool
     replayed: bool = False   # True when the request repeated an already-applied step
+    # real time (``realtime_hz`` > 0): True when the action was taken for the next tick
+    # (``step``, ``pose``: the episode now, before it); False for one that came too late
+    queued: bool = False
 
 
 class Observation(Message):
@@ -242,6 +245,7 @@ class EpisodeMetrics(Message):
     #                              progress_radius_m from its previous progress anchor
     end_reason: str = ""         # "stop" | "max_steps"; "": not recorded
     max_steps: int = 0           # the episode's step budget; 0: not recorded
+    idle_steps: int = 0          # real time: ticks with no action in time (the robot stood)
 
 
 class MetricsRequest(Message):

@@ -7,6 +7,10 @@ A service asks the gateway at step t and goes on; the answer is handed out at st
 episode with a fast server and a slow one. k = 0 hands an answer out at the step that asked
 for it, which is to wait for it there, as the services did before.
 
+In real time (``as_they_come``) nothing is due at a step and nothing is waited for: each
+answer is handed out at the first :meth:`Arrivals.land` after it has arrived (the robot
+does not wait for the model; which step that is depends on the server's speed).
+
 Answers come out in the order they were asked for, each a :class:`Landed`; a failed
 request comes with its exception, for the caller to count. Everything in flight is dropped
 on :meth:`clear` (a new episode). The tasks run on the service's event loop; nothing here
@@ -49,10 +53,12 @@ class _Asked(Generic[K, T]):
 class Arrivals(Generic[K, T]):
     """The answers a service has asked for and not yet used (module docstring)."""
 
-    def __init__(self, latency_steps: int, on_wait: Callable[[], None] | None = None) -> None:
+    def __init__(self, latency_steps: int, on_wait: Callable[[], None] | None = None,
+                 as_they_come: bool = False) -> None:
         if latency_steps < 0:
             raise ValueError(f"latency_steps: must be >= 0, got {latency_steps}")
         self.latency_steps = latency_steps
+        self.as_they_come = as_they_come
         self._on_wait = on_wait
         self._asked: list[_Asked[K, T]] = []
 
@@ -67,11 +73,16 @@ class Arrivals(Generic[K, T]):
 
     async def land(self, step: int) -> list[Landed[K, T]]:
         """The answers due by ``step``, in asking order; waits for those due that have not
-        arrived (``on_wait`` once per such answer)."""
-        due = [a for a in self._asked if a.due <= step]
+        arrived (``on_wait`` once per such answer). ``as_they_come``: those that have
+        arrived, whatever ``step``; no wait."""
+        if self.as_they_come:
+            due = [a for a in self._asked if a.task.done()]
+        else:
+            due = [a for a in self._asked if a.due <= step]
         if not due:
             return []
-        self._asked = [a for a in self._asked if a.due > step]
+        landing = {id(a) for a in due}
+        self._asked = [a for a in self._asked if id(a) not in landing]
         out: list[Landed[K, T]] = []
         for a in due:
             if not a.task.done() and self._on_wait is not None and self.latency_steps > 0:

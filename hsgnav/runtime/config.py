@@ -58,6 +58,11 @@ class ServiceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     # A gateway answer asked for at step t is used at step t + k, whatever the server's
     # speed (hsgnav/runtime/arrivals.py; issue 24); 0: at t, waited for, as before.
     answer_latency_steps: Annotated[int, msgspec.Meta(ge=0)] = 0
+    # Real time (issue 24): > 0, the sim advances on its own clock at this rate, a step
+    # whose action is not in by the next tick is a tick the robot stands still, and no
+    # service waits for another: gateway answers are used when they arrive (k is then
+    # unused). 0: lockstep.
+    realtime_hz: Annotated[float, msgspec.Meta(ge=0)] = 0.0
 
 
 COMMON_KEYS = frozenset(ServiceConfig.__struct_fields__)

@@ -26,6 +26,8 @@ rebuild of step t are folded in at the first rebuild at or after step t + k
 (:class:`~hsgnav.runtime.arrivals.Arrivals`; waited for then if they are not in, counted as
 ``hsg.answer_waits``), before that rebuild, which publishes them. A summary reads the
 captions that have landed when it is asked for. No publication goes out between rebuilds.
+In real time (``realtime_hz`` > 0) the same path runs, but an answer is folded in at the
+first rebuild after it has arrived, and nothing is waited for.
 
 Snapshots persist under ``state_dir/{episode_uid}/`` (the latest graph and the builder's
 ids, descriptions and embeddings), so a restarted hsg continues an episode with the same
@@ -164,8 +166,9 @@ class HsgService(Service[HsgConfig]):
         # members), and each landing's (text, backend, vector) or vectors
         self._answers: Arrivals | None = (
             Arrivals(config.answer_latency_steps,
-                     on_wait=lambda: self.node.count("hsg.answer_waits"))
-            if config.answer_latency_steps > 0 else None)
+                     on_wait=lambda: self.node.count("hsg.answer_waits"),
+                     as_they_come=config.realtime_hz > 0)
+            if config.answer_latency_steps > 0 or config.realtime_hz > 0 else None)
 
     async def start(self, node: Node) -> None:
         await super().start(node)

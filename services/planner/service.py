@@ -22,6 +22,12 @@ what its steps act on:
   of step t lands the same way, at t + ``answer_latency_steps``, with the pose and the
   occupancy of step t (:class:`~services.planner.map_state.ScoredFrame`).
 
+In real time (``realtime_hz`` > 0) the planner waits for nothing: not for the graph, and
+gateway answers are folded in when they have arrived (``Arrivals(as_they_come=True)``).
+When it falls behind the sim's clock it folds in every update that came meanwhile and
+decides on the newest only (the steps between are ticks the robot stands still,
+``planner.realtime.steps_skipped``).
+
 The waits at a due step for an answer not yet in are counted per episode
 (``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``) and per service
 (``planner.prior_waits``, ``planner.frame_score_waits``).
@@ -87,12 +93,17 @@ class PlannerService(Service[PlannerConfig]):
             collections.OrderedDict()
         self._waits: collections.Counter[str] = collections.Counter()     # this episode's
         # the priors in flight, by the (id, description) pairs each request asked for
+        self._realtime = config.realtime_hz > 0
         self._priors: Arrivals[tuple[tuple[str, str], ...], object] = Arrivals(
-            config.answer_latency_steps, on_wait=lambda: self._waited("priors", "prior"))
-        # the frame scores in flight, by the frame each scores
+            config.answer_latency_steps, on_wait=lambda: self._waited("priors", "prior"),
+            as_they_come=self._realtime)
+        # the frame scores in flight, by the frame each scores, and those landed since the
+        # last decision
         self._frames: Arrivals[ScoredFrame, object] = Arrivals(
             config.answer_latency_steps,
-            on_wait=lambda: self._waited("frame_scores", "frame_score"))
+            on_wait=lambda: self._waited("frame_scores", "frame_score"),
+            as_they_come=self._realtime)
+        self._scored: list[ScoredFrame] = []
 
     def _waited(self, kind: str, counter: str) -> None:
         self._waits[kind] += 1
@@ -109,16 +120,24 @@ class PlannerService(Service[PlannerConfig]):
 
     async def run(self) -> None:
         async for message in self._inputs:
-            try:
-                await self._on_input(message)
-            except RpcError as exc:
-                self.node.count("planner.rpc_errors")
-                log.warning("episode %s step %d: %s", message.episode_uid, message.step, exc)
-            except Exception:  # a bug in an agent must not stop the service or the episode
-                self.node.count("planner.decision_errors")
-                log.exception("episode %s step %d: the agent failed; turning in place",
-                              message.episode_uid, message.step)
-                await self._safe_action(message)
+            batch = [message]
+            if self._realtime:   # fold in all that came meanwhile; decide on the newest
+                while self._inputs.pending():
+                    batch.append(await self._inputs.get(timeout_s=0.1))
+                if len(batch) > 1:
+                    self.node.count("planner.realtime.steps_skipped", len(batch) - 1)
+            for i, message in enumerate(batch):
+                try:
+                    await self._on_input(message, decide=i == len(batch) - 1)
+                except RpcError as exc:
+                    self.node.count("planner.rpc_errors")
+                    log.warning("episode %s step %d: %s", message.episode_uid, message.step,
+                                exc)
+                except Exception:  # a bug in an agent must not stop the service or episode
+                    self.node.count("planner.decision_errors")
+                    log.exception("episode %s step %d: the agent failed; turning in place",
+                                  message.episode_uid, message.step)
+                    await self._safe_action(message)
 
     async def stop(self) -> None:
         # The last episode's closing update can arrive after the runner has stopped us.
@@ -183,7 +202,9 @@ class PlannerService(Service[PlannerConfig]):
             return None
         return False
 
-    async def _on_input(self, message: Observation | MapUpdate) -> None:
+    async def _on_input(self, message: Observation | MapUpdate, decide: bool = True) -> None:
+        """Fold ``message`` in and, if ``decide``, answer its step with the agent's action
+        (real time folds in the steps it is behind on without deciding them)."""
         if message.done:
             if message.episode_uid == self._episode_uid and self._reasons:
                 self._end_episode()
@@ -203,7 +224,11 @@ class PlannerService(Service[PlannerConfig]):
                 await self._follow_graph(message)
             if self.spec.frame_scores:
                 self._ask_frame_score(message)
-                self._map.frames = await self._land_frame_scores(message.step)
+                self._scored += await self._land_frame_scores(message.step)
+        if not decide:
+            return
+        if self._scored:
+            self._map.frames, self._scored = self._scored, []
         start = time.perf_counter()
         decision = self.agent.act(self._map)
         self._act_ms.append((time.perf_counter() - start) * 1e3)
@@ -235,6 +260,7 @@ class PlannerService(Service[PlannerConfig]):
         self.agent.reset(task)
         self._priors.clear()
         self._frames.clear()
+        self._scored = []
         self._waits.clear()
         self._target_text = task.target_text
         self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
@@ -266,7 +292,7 @@ class PlannerService(Service[PlannerConfig]):
     async def _follow_graph(self, update: MapUpdate) -> None:
         """Fold in the newest graph of this episode (waiting for this step's when one is
         due), then the gateway's priors of its new descriptions (bounded waits)."""
-        due = update.step % self.config.graph_every == 0
+        due = update.step % self.config.graph_every == 0 and not self._realtime
         deadline = asyncio.get_running_loop().time() + self.config.graph_wait_s
         while True:
             while self._graphs.pending():

@@ -102,6 +102,7 @@ class EpisodeState:
     min_dtg_m: float = math.inf
     anchor_xy_m: tuple[float, float] = (0.0, 0.0)
     stalled_steps: int = 0
+    idle_steps: int = 0             # real time: ticks that had no action
     # step number -> the reply given for it, so a repeated request gets the same answer
     replies: dict[int, tuple[Action, StepReply]] = field(default_factory=dict)
 
@@ -229,20 +230,34 @@ class SimCore:
             ep.trajectory_xy_m.append((new_pose.x, new_pose.y))
             dtg = geodesic_distance_xy(ep.assets.grid, ep.goal_field, new_pose.x, new_pose.y)
             ep.min_dtg_m = min(ep.min_dtg_m, dtg)
+        reply = self._advance(ep, stop=action is Action.STOP, collided=collided)
+        ep.replies[step] = (action, reply)
+        return reply
+
+    def idle(self, uid: str) -> StepReply:
+        """Real time: a tick passes with no action for the current step; the robot stands
+        where it is (counted in ``idle_steps``), and the step budget runs on."""
+        ep = self.current(uid)
+        if ep.done:
+            raise SimFault(ErrorCode.CONFLICT, f"episode '{uid}' is over ({ep.reason})", "step")
+        ep.idle_steps += 1
+        ep.last_collided = False
+        return self._advance(ep, stop=False, collided=False)
+
+    def _advance(self, ep: EpisodeState, stop: bool, collided: bool) -> StepReply:
+        """The step after the pose has changed (or not): progress, step count, the end."""
         ax, ay = ep.anchor_xy_m
-        if math.hypot(new_pose.x - ax, new_pose.y - ay) > s.progress_radius_m:
-            ep.anchor_xy_m, ep.stalled_steps = (new_pose.x, new_pose.y), 0
+        if math.hypot(ep.pose.x - ax, ep.pose.y - ay) > self.settings.progress_radius_m:
+            ep.anchor_xy_m, ep.stalled_steps = (ep.pose.x, ep.pose.y), 0
         else:
             ep.stalled_steps += 1
         ep.step += 1
-        if action is Action.STOP:
+        if stop:
             ep.done, ep.stop_called, ep.reason = True, True, "stop"
         elif ep.step >= ep.max_steps:
             ep.done, ep.reason = True, "max_steps"
-        reply = StepReply(episode_uid=uid, step=ep.step, pose=pose_msg(ep.pose),
-                          collided=collided, done=ep.done)
-        ep.replies[step] = (action, reply)
-        return reply
+        return StepReply(episode_uid=ep.uid, step=ep.step, pose=pose_msg(ep.pose),
+                         collided=collided, done=ep.done)
 
     def render(self) -> Frame:
         """The frame at the current pose; it also counts for ``target_seen_step``."""
@@ -283,7 +298,7 @@ class SimCore:
             collisions=ep.collisions, success_distance_m=self.settings.success_distance_m,
             trajectory_xy_m=ep.trajectory_xy_m, target_seen_step=ep.target_seen_step,
             min_dtg_m=min(ep.min_dtg_m, dtg), stalled_steps=ep.stalled_steps,
-            end_reason=ep.reason, max_steps=ep.max_steps)
+            end_reason=ep.reason, max_steps=ep.max_steps, idle_steps=ep.idle_steps)
 
 
 def camera_info(camera: CameraProfile) -> CameraInfo:

@@ -3,6 +3,19 @@
 Serves ``sim/@rpc/{reset,step,metrics,ground_truth}`` and publishes one
 ``sim/observation`` per step plus ``sim/episode_status`` at the start and end of each
 episode. Rendering runs in a worker thread; a lock keeps requests in order.
+
+Two ways to advance (``realtime_hz``, a key every service shares):
+
+- lockstep (0, the default): ``step`` applies the action of step t at once and publishes
+  the observation of t + 1; the episode waits for its agent, however slow;
+- real time (> 0, e.g. 2 Hz): a clock ticks every 1 / ``realtime_hz`` s from the reset on.
+  ``step`` only takes the action of the current step for the next tick (``queued``); one for
+  an earlier step came too late and is dropped (``sim.realtime.late_actions``). At a tick,
+  the action taken is applied, or, with none, the robot stands still that tick
+  (:meth:`SimCore.idle`, ``EpisodeMetrics.idle_steps``, ``sim.realtime.idle_ticks``);
+  either way the step budget runs on and the next observation goes out. A tick whose work
+  (rendering) outlasts the period is counted (``sim.realtime.overruns``) and the next tick
+  is a period after it ended, without catching up. Not deterministic by nature.
 """
 
 from __future__ import annotations
@@ -17,6 +30,7 @@ import numpy as np
 
 from hsgnav.contracts.arrays import NDArray
 from hsgnav.contracts.messages import (
+    Action,
     CameraInfo,
     EpisodeInfo,
     EpisodeInfoRequest,
@@ -120,6 +134,8 @@ class SimService(Service[SimConfig]):
         # pybullet is not thread-safe and an EGL context belongs to the thread that made
         # it: every pybullet call of this service runs on this one thread.
         self._executor = ThreadPoolExecutor(max_workers=1, thread_name_prefix="pybullet")
+        self._clock: asyncio.Task | None = None          # real time: the episode's ticks
+        self._taken: tuple[str, int, Action] | None = None   # (uid, step, action) to apply
 
     async def _in_sim_thread(self, fn, *args):
         return await asyncio.get_running_loop().run_in_executor(self._executor, fn, *args)
@@ -147,6 +163,8 @@ class SimService(Service[SimConfig]):
         node.serve(channel("sim.ground_truth"), self._guard(self.ground_truth))
 
     async def stop(self) -> None:
+        if self._clock is not None:
+            self._clock.cancel()
         await self._in_sim_thread(self.core.close)
         self._executor.shutdown(wait=False)
 
@@ -169,19 +187,32 @@ class SimService(Service[SimConfig]):
         await self._obs_pub.put(obs)
 
     async def reset(self, request: ResetRequest) -> ResetReply:
+        if self._clock is not None:
+            self._clock.cancel()
+            self._clock = None
         info, pose = await self._in_sim_thread(self.core.reset, request.episode,
                                              request.max_steps)
         await self._status_pub.put(EpisodeStatus(episode_uid=info.episode_uid,
                                                  episode_id=info.episode_id, step=0,
                                                  done=False, reason="started"))
         await self._publish_frame(0, False, False)
+        if self.config.realtime_hz > 0:
+            self._taken = None
+            self._clock = asyncio.ensure_future(self._ticks(info.episode_uid))
         return ResetReply(info=info, pose=pose)
 
     async def step(self, request: StepRequest) -> StepReply:
+        if self.config.realtime_hz > 0:
+            return self._take(request)
         reply = self.core.step(request.episode_uid, request.step, request.action)
         if reply.replayed:
             self.node.count("sim.step.replayed")
             return reply
+        await self._after_step(reply)
+        return reply
+
+    async def _after_step(self, reply: StepReply) -> None:
+        """The observation of the new step, and the episode's end if it ended."""
         await self._publish_frame(reply.step, reply.collided, reply.done)
         if reply.done:
             ep = self.core.episode
@@ -189,7 +220,53 @@ class SimService(Service[SimConfig]):
                                                      episode_id=ep.spec.episode_id,
                                                      step=reply.step, done=True,
                                                      reason=ep.reason))
-        return reply
+
+    # --- real time -------------------------------------------------------------------------
+    def _take(self, request: StepRequest) -> StepReply:
+        """Real time: keep the action of the current step for the next tick (the first one
+        sent for it counts); one for an earlier step is dropped, counted."""
+        ep = self.core.current(request.episode_uid)
+        if ep.done:
+            raise SimFault(ErrorCode.CONFLICT, f"episode '{ep.uid}' is over ({ep.reason})",
+                           "step")
+        if request.step > ep.step:
+            raise SimFault(ErrorCode.CONFLICT, f"expected step {ep.step} or earlier, got "
+                           f"{request.step}", "step")
+        queued = request.step == ep.step
+        if not queued:
+            self.node.count("sim.realtime.late_actions")
+        elif self._taken is None or self._taken[:2] != (ep.uid, ep.step):
+            self._taken = (ep.uid, ep.step, request.action)
+        else:
+            self.node.count("sim.realtime.repeated_actions")
+        return StepReply(episode_uid=ep.uid, step=ep.step, pose=pose_msg(ep.pose),
+                         collided=ep.last_collided, done=False, queued=queued)
+
+    async def _ticks(self, uid: str) -> None:
+        """The episode's clock: every 1 / ``realtime_hz`` s, apply the action taken, or
+        stand still, and publish the next observation; ends with the episode."""
+        loop = asyncio.get_running_loop()
+        period = 1.0 / self.config.realtime_hz
+        due = loop.time() + period
+        while True:
+            await asyncio.sleep(max(0.0, due - loop.time()))
+            async with self._lock:
+                ep = self.core.episode
+                if ep is None or ep.uid != uid or ep.done:
+                    return
+                taken, self._taken = self._taken, None
+                if taken is not None and taken[:2] == (uid, ep.step):
+                    reply = self.core.step(uid, ep.step, taken[2])
+                else:
+                    self.node.count("sim.realtime.idle_ticks")
+                    reply = self.core.idle(uid)
+                await self._after_step(reply)
+                if reply.done:
+                    return
+            due += period
+            if loop.time() > due:    # this tick's work took longer than the period
+                self.node.count("sim.realtime.overruns")
+                due = loop.time() + period
 
     async def episode_info(self, request: EpisodeInfoRequest) -> EpisodeInfo:
         self.core.current(request.episode_uid)
