@@ -1,0 +1,348 @@
+"""Language-model latency off the control loop (issue 24, point 5): SR / SPL and wall time
+per episode against a server of fixed latency, lockstep with deterministic arrival.
+
+For each latency L of ``--latencies`` (seconds), each k of L (k = ceil(L / ``--step-period-s``),
+the steps a robot at that rate makes while an answer is on its way; ``--k`` fixes it;
+``--k0`` adds a k = 0 run, where every answer is waited for at the step that asked) and
+each agent of ``--agents``, this script
+
+1. starts a fake OpenAI-compatible server (tests/fake_openai.py) with ``latency_s`` = L on
+   127.0.0.1, in a thread of this process, one per run;
+2. runs ``hsgnav eval`` (a subprocess, this Python) with one run ``AGENT=AGENT:KEYS``:
+   the gateway on the ``openai`` backend at that server (``vlm_gateway.backend=openai``,
+   ``vlm_gateway.openai.base_url``, ``vlm_gateway.openai.max_concurrency`` = ``--slots``;
+   with ``--procedures`` only those are routed there, the rest stays offline), its answer
+   cache in the run's own folder (``vlm_gateway.cache_path``: a latency's answers never come
+   from another's cache), and ``answer_latency_steps`` = k for every service the agent runs.
+   Run-spec keys, not ``HSGNAV_VLM_GATEWAY__*`` variables: compose.yaml sets the gateway's
+   backend, base URL and cache path itself, and the launcher lets those win over the
+   caller's environment. Frames are 320x240 (``HSGNAV_SIM__WIDTH_PX`` / ``HEIGHT_PX``, as
+   benchmarks/bench_issue23.sh). Results go to ``OUT/L{L}_k{k}/{AGENT}/``, with
+   ``--resume`` so that a killed measurement goes on where it stopped;
+3. records the HTTP requests the server saw in ``OUT/L{L}_k{k}/{AGENT}/fake_server.json``
+   (one entry per invocation; the table sums them).
+
+At the end (and with ``--table-only``, from the folders alone) a markdown table, printed
+and written to ``OUT/latency.md``: per run the episodes with metrics, SR (%), mean SPL,
+median and p90 of the episodes' wall time (``wall_s`` of ``episodes.jsonl``), the
+planner's answer waits summed over the episodes (``PlannerSummary.answer_waits``: answers
+due and not yet in at their step; k = 0 counts none, every answer is waited for), and
+from ``run.json``'s ``service_counters`` (the last invocation's only: a ``--resume``
+counts only what it ran) hsg's answer waits (``hsg.answer_waits``), the gateway's requests
+merged into one in flight (``vlm.*.deduplicated``) and its errors by code; then the HTTP
+requests the server saw.
+
+``--dry-run`` prints each run's command and environment and runs nothing. Episodes default
+to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, made when
+missing), its first ``--limit`` episodes.
+
+    python benchmarks/bench_latency.py [--latencies 0,0.5,2,5] [--agents hsg,greedy-semantic]
+        [--step-period-s 0.5] [--k K] [--k0] [--slots 8] [--limit 40] [--max-steps 500]
+        [--out runs/latency] [--workers 1] [--detector realistic] [--dry-run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import threading
+from collections import Counter
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from hsgnav.report import markdown_table  # noqa: E402
+from services.planner.registry import AGENTS  # noqa: E402
+
+DEV_SET = ROOT / "runs" / "bench-dev"
+FRAME_ENV = {"HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
+URL_PLACEHOLDER = "http://127.0.0.1:PORT/v1"     # the server's port is known once it runs
+HEADER = ("latency s", "k", "agent", "episodes", "SR %", "SPL", "wall/ep median s",
+          "wall/ep p90 s", "planner waits", "hsg waits", "deduplicated", "gateway errors",
+          "HTTP requests")
+
+
+@dataclass(frozen=True)
+class LatencyRun:
+    """One (latency, k, agent) run: where it goes and the run-spec keys of ``hsgnav eval``
+    (without the server's URL, see :func:`run_spec_text`)."""
+
+    latency_s: float
+    k: int
+    agent: str
+    out_dir: Path                   # OUT/L{L}_k{k}, the ``--out`` of its eval
+    settings: tuple[tuple[str, str], ...]
+
+    @property
+    def run_dir(self) -> Path:
+        """The eval's folder of this run (``--out`` / run name)."""
+        return self.out_dir / self.agent
+
+
+def parse_latencies(text: str) -> list[float]:
+    """``"0,0.5,2"`` -> [0.0, 0.5, 2.0]; an empty, non-numeric or negative item is an error
+    naming ``--latencies``."""
+    out = []
+    for item in text.split(","):
+        try:
+            value = float(item)
+        except ValueError:
+            raise ValueError(f"--latencies: '{item}' is not a number of seconds") from None
+        if not value >= 0 or not math.isfinite(value):
+            raise ValueError(f"--latencies: {item} must be a finite number >= 0")
+        out.append(value)
+    if len(set(out)) != len(out):
+        raise ValueError(f"--latencies: {text} repeats a latency")
+    return out
+
+
+def latency_steps(latency_s: float, period_s: float) -> int:
+    """k = ceil(latency / period): the steps taken while an answer is on its way (a ratio
+    within 1e-9 of an integer counts as that integer)."""
+    if not period_s > 0:
+        raise ValueError(f"--step-period-s: must be > 0, got {period_s}")
+    return max(0, math.ceil(latency_s / period_s - 1e-9))
+
+
+def label(latency_s: float) -> str:
+    """A latency as folder names and tables write it: 0, 0.5, 2."""
+    return f"{latency_s:g}"
+
+
+def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s: float,
+               k: int | None = None, k0: bool = False, slots: int = 8,
+               procedures: list[str] | None = None, cache: bool = True
+               ) -> list[LatencyRun]:
+    """Every (latency, k, agent) run in order: per latency its k (``k``, else
+    :func:`latency_steps`), then 0 with ``k0``; ``procedures`` None routes every procedure
+    to the server, else only those; ``cache=False`` switches the gateway's cache off."""
+    unknown = [a for a in agents if a not in AGENTS]
+    if unknown:
+        raise ValueError(f"--agents: unknown {', '.join(unknown)} (known: {', '.join(AGENTS)})")
+    if slots < 1:
+        raise ValueError(f"--slots: must be >= 1, got {slots}")
+    if k is not None and k < 0:
+        raise ValueError(f"--k: must be >= 0, got {k}")
+    runs = []
+    for latency in latencies:
+        ks = [latency_steps(latency, period_s) if k is None else k]
+        if k0 and ks[0] != 0:
+            ks.append(0)
+        for steps in ks:
+            out_dir = out / f"L{label(latency)}_k{steps}"
+            for agent in agents:
+                services = AGENTS[agent].services
+                if "vlm_gateway" not in services:
+                    raise ValueError(f"--agents: {agent} runs no vlm_gateway")
+                keys: list[tuple[str, str]] = []
+                if procedures is None:
+                    keys.append(("vlm_gateway.backend", "openai"))
+                else:
+                    keys += [(f"vlm_gateway.routes.{p}", "openai") for p in procedures]
+                keys += [("vlm_gateway.openai.max_concurrency", str(slots)),
+                         ("vlm_gateway.cache_path",
+                          str((out_dir / agent / "vlm_cache.sqlite").resolve()))]
+                if not cache:
+                    keys.append(("vlm_gateway.cache_enabled", "false"))
+                keys += [(f"{s}.answer_latency_steps", str(steps)) for s in services]
+                runs.append(LatencyRun(latency, steps, agent, out_dir, tuple(keys)))
+    return runs
+
+
+def run_spec_text(run: LatencyRun, base_url: str) -> str:
+    """The ``--run`` of ``hsgnav eval``: ``AGENT=AGENT:KEY=VALUE,...`` with the server's
+    URL."""
+    keys = [*run.settings, ("vlm_gateway.openai.base_url", base_url)]
+    return f"{run.agent}={run.agent}:" + ",".join(f"{k}={v}" for k, v in keys)
+
+
+def eval_argv(run: LatencyRun, base_url: str, *, episodes: Path, scenes: Path,
+              detector: str, limit: int, max_steps: int, workers: int) -> list[str]:
+    """The ``hsgnav eval`` command of ``run`` (this Python, resumable, no pictures)."""
+    return [sys.executable, "-m", "hsgnav", "eval", "--episodes", str(episodes),
+            "--scenes", str(scenes), "--detector", detector, "--limit", str(limit),
+            "--max-steps", str(max_steps), "--workers", str(workers), "--resume",
+            "--no-pictures", "--no-progress", "--no-report",
+            "--run", run_spec_text(run, base_url), "--out", str(run.out_dir)]
+
+
+class RequestTally(list):
+    """Stands in for ``FakeOpenAI.requests``: counts each request by path and keeps none
+    (a measurement's captions would otherwise hold every keyframe in memory)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.by_path: Counter[str] = Counter()
+        self._lock = threading.Lock()
+
+    def append(self, request) -> None:  # noqa: ANN001 - a RecordedRequest
+        with self._lock:
+            self.by_path[request.path.rsplit("/", 1)[-1]] += 1
+
+
+def read_lines(run_dir: Path) -> list[dict]:
+    """The run's episode lines: ``episodes.jsonl``, else the ``episodes.partial.jsonl`` of
+    an invocation that did not finish; lines that do not parse are skipped."""
+    for name in ("episodes.jsonl", "episodes.partial.jsonl"):
+        path = run_dir / name
+        if path.is_file():
+            out = []
+            for text in path.read_text(encoding="utf-8").splitlines():
+                try:
+                    out.append(json.loads(text))
+                except ValueError:
+                    continue
+            return out
+    return []
+
+
+def read_json(path: Path) -> dict:
+    """``path``'s JSON object; {} when it is missing or does not parse."""
+    try:
+        value = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
+def _counts(counter: dict[str, int]) -> str:
+    return ", ".join(f"{k} {v}" for k, v in sorted(counter.items()) if v) or "0"
+
+
+def summary_row(run: LatencyRun, lines: list[dict], run_json: dict, server: dict) -> tuple:
+    """The table's row of ``run`` from its episode lines, its ``run.json`` and its
+    ``fake_server.json`` (HEADER's columns; '-' where nothing was recorded)."""
+    done = [line for line in lines if line.get("metrics")]
+    walls = np.asarray([float(line.get("wall_s", 0.0)) for line in done])
+    waits: Counter[str] = Counter()
+    for line in done:
+        waits.update((line.get("planner") or {}).get("answer_waits") or {})
+    counters = run_json.get("service_counters") or {}
+    hsg = counters.get("hsg") or {}
+    gateway = counters.get("vlm_gateway") or {}
+    dedup = sum(v for k, v in gateway.items() if k.endswith(".deduplicated"))
+    errors: Counter[str] = Counter()
+    for key, value in gateway.items():
+        if ".errors." in key:
+            errors[key.rsplit(".", 1)[-1]] += value
+    http: Counter[str] = Counter()
+    for invocation in server.get("invocations", []):
+        http.update(invocation.get("requests", {}))
+    failed = len(lines) - len(done)
+    if done:
+        sr = f"{100.0 * np.mean([bool(line['metrics']['success']) for line in done]):.1f}"
+        spl = f"{np.mean([float(line['metrics']['spl']) for line in done]):.3f}"
+        wall50, wall90 = (f"{v:.1f}" for v in np.percentile(walls, [50, 90]))
+    else:
+        sr = spl = wall50 = wall90 = "-"
+    return (label(run.latency_s), str(run.k), run.agent,
+            f"{len(done)}" + (f" (+{failed} failed)" if failed else ""), sr, spl, wall50,
+            wall90, _counts(waits) if done else "-",
+            str(hsg.get("hsg.answer_waits", 0)) if hsg else "-",
+            str(dedup) if gateway else "-", _counts(errors) if gateway else "-",
+            str(sum(http.values())) if server else "-")
+
+
+def table(runs: list[LatencyRun]) -> str:
+    """The markdown table of every run, read from its folder."""
+    rows = [summary_row(r, read_lines(r.run_dir), read_json(r.run_dir / "run.json"),
+                        read_json(r.run_dir / "fake_server.json")) for r in runs]
+    return markdown_table(HEADER, rows)
+
+
+def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
+    """One run against a fresh fake server of its latency; the eval's exit code. The
+    server's request counts are appended to the run's ``fake_server.json``."""
+    from tests.fake_openai import FakeOpenAI
+
+    tally = RequestTally()
+    with FakeOpenAI(latency_s=run.latency_s) as server:
+        server.requests = tally
+        argv = argv_for(run, server.base_url)
+        print(f"\n== latency {label(run.latency_s)} s, k {run.k}, {run.agent}: "
+              f"{' '.join(argv)}", flush=True)
+        rc = subprocess.call(argv, env=env, cwd=ROOT)
+        max_in_flight = server.max_in_flight
+    run.run_dir.mkdir(parents=True, exist_ok=True)
+    path = run.run_dir / "fake_server.json"
+    record = read_json(path) or {"latency_s": run.latency_s, "invocations": []}
+    record["invocations"].append({"requests": dict(sorted(tally.by_path.items())),
+                                  "max_in_flight": max_in_flight, "eval_exit": rc})
+    path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return rc
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--latencies", default="0,0.5,2,5", help="seconds, comma-separated")
+    parser.add_argument("--agents", default="hsg,greedy-semantic", help="comma-separated")
+    parser.add_argument("--step-period-s", type=float, default=0.5,
+                        help="the robot's step period (default 0.5: 2 Hz)")
+    parser.add_argument("--k", type=int, help="answer_latency_steps for every latency")
+    parser.add_argument("--k0", action="store_true", help="also a k = 0 run per latency")
+    parser.add_argument("--slots", type=int, default=8, help="openai.max_concurrency")
+    parser.add_argument("--procedures", help="only these to the server (comma-separated, "
+                        "e.g. prior,frame_score); default: every procedure")
+    parser.add_argument("--no-cache", action="store_true",
+                        help="the gateway caches nothing (no answer shared across episodes)")
+    parser.add_argument("--episodes", type=Path, default=DEV_SET / "episodes.json.gz")
+    parser.add_argument("--scenes", type=Path, default=DEV_SET / "scenes")
+    parser.add_argument("--detector", default="realistic")
+    parser.add_argument("--limit", type=int, default=40)
+    parser.add_argument("--max-steps", type=int, default=500)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--out", type=Path, default=ROOT / "runs" / "latency")
+    parser.add_argument("--dry-run", action="store_true", help="print the runs, run nothing")
+    parser.add_argument("--table-only", action="store_true",
+                        help="the table of the runs already in OUT, nothing run")
+    args = parser.parse_args(argv)
+    # the evals run in the checkout: paths given relative to here are made absolute
+    args.episodes, args.scenes, args.out = (p.resolve() for p in
+                                            (args.episodes, args.scenes, args.out))
+    try:
+        runs = build_runs(parse_latencies(args.latencies), args.agents.split(","),
+                          out=args.out, period_s=args.step_period_s, k=args.k, k0=args.k0,
+                          slots=args.slots, cache=not args.no_cache,
+                          procedures=args.procedures.split(",") if args.procedures else None)
+    except ValueError as exc:
+        parser.error(str(exc))
+
+    def argv_for(run: LatencyRun, base_url: str) -> list[str]:
+        return eval_argv(run, base_url, episodes=args.episodes, scenes=args.scenes,
+                         detector=args.detector, limit=args.limit,
+                         max_steps=args.max_steps, workers=args.workers)
+
+    if args.dry_run:
+        env_text = " ".join(f"{k}={v}" for k, v in FRAME_ENV.items())
+        for run in runs:
+            print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} "
+                  f"(server: FakeOpenAI(latency_s={run.latency_s}) at {URL_PLACEHOLDER})")
+            print(env_text, " ".join(argv_for(run, URL_PLACEHOLDER)))
+        return 0
+    rcs = []
+    if not args.table_only:
+        if args.episodes == (DEV_SET / "episodes.json.gz").resolve() \
+                and not args.episodes.is_file():
+            subprocess.check_call([sys.executable, "-m", "hsgnav", "bench", "make", "--dev",
+                                   "--out", str(DEV_SET)], cwd=ROOT)
+        env = {**os.environ, **FRAME_ENV}
+        rcs = [measure(run, argv_for, env) for run in runs]
+    text = table(runs)
+    print("\n" + text)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "latency.md").write_text(text + "\n", encoding="utf-8")
+    print(f"\n{args.out / 'latency.md'}")
+    return max(rcs, default=0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
