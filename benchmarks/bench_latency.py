@@ -19,18 +19,20 @@ each agent of ``--agents``, this script
    caller's environment. Frames are 320x240 (``HSGNAV_SIM__WIDTH_PX`` / ``HEIGHT_PX``, as
    benchmarks/bench_issue23.sh). Results go to ``OUT/L{L}_k{k}/{AGENT}/``, with
    ``--resume`` so that a killed measurement goes on where it stopped;
-3. records the HTTP requests the server saw in ``OUT/L{L}_k{k}/{AGENT}/fake_server.json``
-   (one entry per invocation; the table sums them).
+3. appends to ``OUT/L{L}_k{k}/{AGENT}/bench_latency.json`` what this invocation saw: the
+   HTTP requests at the server by endpoint, the most at once, the eval's exit code, and
+   the services' counters of the ``run.json`` the eval wrote (each ``hsgnav eval`` writes
+   only its own there, so a ``--resume`` would lose the earlier ones; the table sums the
+   invocations).
 
 At the end (and with ``--table-only``, from the folders alone) a markdown table, printed
 and written to ``OUT/latency.md``: per run the episodes with metrics, SR (%), mean SPL,
 median and p90 of the episodes' wall time (``wall_s`` of ``episodes.jsonl``), the
 planner's answer waits summed over the episodes (``PlannerSummary.answer_waits``: answers
 due and not yet in at their step; k = 0 counts none, every answer is waited for), and
-from ``run.json``'s ``service_counters`` (the last invocation's only: a ``--resume``
-counts only what it ran) hsg's answer waits (``hsg.answer_waits``), the gateway's requests
-merged into one in flight (``vlm.*.deduplicated``) and its errors by code; then the HTTP
-requests the server saw.
+from the services' counters summed over the invocations, hsg's answer waits
+(``hsg.answer_waits``), the gateway's requests merged into one in flight
+(``vlm.*.deduplicated``) and its errors by code; then the HTTP requests the server saw.
 
 ``--dry-run`` prints each run's command and environment and runs nothing. Episodes default
 to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, made when
@@ -65,6 +67,7 @@ from services.planner.registry import AGENTS  # noqa: E402
 
 DEV_SET = ROOT / "runs" / "bench-dev"
 FRAME_ENV = {"HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
+RECORD = "bench_latency.json"                  # per run folder: one entry per invocation
 URL_PLACEHOLDER = "http://127.0.0.1:PORT/v1"     # the server's port is known once it runs
 HEADER = ("latency s", "k", "agent", "episodes", "SR %", "SPL", "wall/ep median s",
           "wall/ep p90 s", "planner waits", "hsg waits", "deduplicated", "gateway errors",
@@ -218,25 +221,29 @@ def _counts(counter: dict[str, int]) -> str:
     return ", ".join(f"{k} {v}" for k, v in sorted(counter.items()) if v) or "0"
 
 
-def summary_row(run: LatencyRun, lines: list[dict], run_json: dict, server: dict) -> tuple:
-    """The table's row of ``run`` from its episode lines, its ``run.json`` and its
-    ``fake_server.json`` (HEADER's columns; '-' where nothing was recorded)."""
+def summary_row(run: LatencyRun, lines: list[dict], record: dict) -> tuple:
+    """The table's row of ``run`` from its episode lines and its ``bench_latency.json``
+    (HEADER's columns, counters summed over the invocations; '-' where nothing was
+    recorded)."""
     done = [line for line in lines if line.get("metrics")]
     walls = np.asarray([float(line.get("wall_s", 0.0)) for line in done])
     waits: Counter[str] = Counter()
     for line in done:
         waits.update((line.get("planner") or {}).get("answer_waits") or {})
-    counters = run_json.get("service_counters") or {}
-    hsg = counters.get("hsg") or {}
-    gateway = counters.get("vlm_gateway") or {}
+    invocations = record.get("invocations", [])
+    hsg: Counter[str] = Counter()
+    gateway: Counter[str] = Counter()
+    http: Counter[str] = Counter()
+    for invocation in invocations:
+        counters = invocation.get("service_counters") or {}
+        hsg.update(counters.get("hsg") or {})
+        gateway.update(counters.get("vlm_gateway") or {})
+        http.update(invocation.get("requests") or {})
     dedup = sum(v for k, v in gateway.items() if k.endswith(".deduplicated"))
     errors: Counter[str] = Counter()
     for key, value in gateway.items():
         if ".errors." in key:
             errors[key.rsplit(".", 1)[-1]] += value
-    http: Counter[str] = Counter()
-    for invocation in server.get("invocations", []):
-        http.update(invocation.get("requests", {}))
     failed = len(lines) - len(done)
     if done:
         sr = f"{100.0 * np.mean([bool(line['metrics']['success']) for line in done]):.1f}"
@@ -249,19 +256,19 @@ def summary_row(run: LatencyRun, lines: list[dict], run_json: dict, server: dict
             wall90, _counts(waits) if done else "-",
             str(hsg.get("hsg.answer_waits", 0)) if hsg else "-",
             str(dedup) if gateway else "-", _counts(errors) if gateway else "-",
-            str(sum(http.values())) if server else "-")
+            str(sum(http.values())) if invocations else "-")
 
 
 def table(runs: list[LatencyRun]) -> str:
     """The markdown table of every run, read from its folder."""
-    rows = [summary_row(r, read_lines(r.run_dir), read_json(r.run_dir / "run.json"),
-                        read_json(r.run_dir / "fake_server.json")) for r in runs]
+    rows = [summary_row(r, read_lines(r.run_dir), read_json(r.run_dir / RECORD))
+            for r in runs]
     return markdown_table(HEADER, rows)
 
 
 def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
-    """One run against a fresh fake server of its latency; the eval's exit code. The
-    server's request counts are appended to the run's ``fake_server.json``."""
+    """One run against a fresh fake server of its latency; the eval's exit code. What the
+    invocation saw is appended to the run's ``bench_latency.json`` (module docstring)."""
     from tests.fake_openai import FakeOpenAI
 
     tally = RequestTally()
@@ -270,15 +277,28 @@ def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
         argv = argv_for(run, server.base_url)
         print(f"\n== latency {label(run.latency_s)} s, k {run.k}, {run.agent}: "
               f"{' '.join(argv)}", flush=True)
+        before = _mtime(run.run_dir / "run.json")
         rc = subprocess.call(argv, env=env, cwd=ROOT)
         max_in_flight = server.max_in_flight
     run.run_dir.mkdir(parents=True, exist_ok=True)
-    path = run.run_dir / "fake_server.json"
-    record = read_json(path) or {"latency_s": run.latency_s, "invocations": []}
+    # counters of a run.json this invocation wrote (an eval that died wrote none)
+    written = _mtime(run.run_dir / "run.json") not in (None, before)
+    counters = (read_json(run.run_dir / "run.json").get("service_counters") or {}
+                if written else {})
+    path = run.run_dir / RECORD
+    record = read_json(path) or {"latency_s": run.latency_s, "k": run.k, "invocations": []}
     record["invocations"].append({"requests": dict(sorted(tally.by_path.items())),
-                                  "max_in_flight": max_in_flight, "eval_exit": rc})
+                                  "max_in_flight": max_in_flight, "eval_exit": rc,
+                                  "service_counters": counters})
     path.write_text(json.dumps(record, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return rc
+
+
+def _mtime(path: Path) -> int | None:
+    try:
+        return path.stat().st_mtime_ns
+    except OSError:
+        return None
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -108,16 +108,17 @@ def test_bench_latency_table_reads_the_run_folders(bench, tmp_path):
     lines.append({"wall_s": 1.0, "metrics": None, "planner": None, "error": "sim died"})
     (run.run_dir / "episodes.jsonl").write_text(
         "".join(json.dumps(line) + "\n" for line in lines) + "{not json\n")
-    (run.run_dir / "run.json").write_text(json.dumps({"service_counters": {
-        "hsg": {"hsg.answer_waits": 4},
-        "vlm_gateway": {"vlm.prior.deduplicated": 2, "vlm.caption.deduplicated": 1,
-                        "vlm.prior.errors.timeout": 3}}}))
-    (run.run_dir / "fake_server.json").write_text(json.dumps({"invocations": [
-        {"requests": {"completions": 5}}, {"requests": {"completions": 2}}]}))
+    (run.run_dir / bench.RECORD).write_text(json.dumps({"invocations": [
+        {"requests": {"completions": 5}, "service_counters": {
+            "hsg": {"hsg.answer_waits": 4},
+            "vlm_gateway": {"vlm.prior.deduplicated": 2, "vlm.prior.errors.timeout": 3}}},
+        {"requests": {"completions": 2}, "service_counters": {   # a --resume
+            "vlm_gateway": {"vlm.caption.deduplicated": 1, "vlm.caption.errors.overloaded": 1,
+                            "vlm.prior.errors.timeout": 1}}}]}))
     row = bench.table([run]).splitlines()[2]
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells == ["2", "4", "hsg", "3 (+1 failed)", "66.7", "0.400", "20.0", "28.0",
-                     "priors 3", "4", "3", "timeout 3", "7"]
+                     "priors 3", "4", "3", "overloaded 1, timeout 4", "7"]
 
 
 def test_bench_latency_dry_run_prints_every_run_and_runs_nothing(tmp_path):
