@@ -13,6 +13,11 @@ containers and one host:
   ``$$``) is applied to the command and the environment from this process's environment
   plus ``extra_env``, as ``docker compose`` would from the shell's.
 
+Settings have one precedence: compose's ``environment`` < the caller's own ``HSGNAV_*``
+variables (``HSGNAV_VLM_GATEWAY__BACKEND=openai`` beats compose's
+``${VLM_BACKEND:-offline}``) < ``extra_env`` (what ``hsgnav eval`` sets per run); the
+robot name and the Zenoh endpoints are the launch's own and are not taken from the caller.
+
 Processes stop with SIGTERM and are killed if still alive after the grace period.
 """
 
@@ -158,9 +163,21 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
             argv = [sys.executable, "-m", "hsgnav", *argv[1:]]
         env = {k: rewriter(interpolate(v, variables))
                for k, v in _environment(service.get("environment")).items()}
+        env.update(caller_settings(os.environ))
         env.update(extra_env or {})
         specs.append(LaunchSpec(name, argv, env))
     return specs, rewriter
+
+
+WIRING = ("HSGNAV_ROBOT", "HSGNAV_ZENOH__")   # the launch's own: which robot, which router
+
+
+def caller_settings(environ: dict[str, str] | os._Environ) -> dict[str, str]:
+    """The caller's ``HSGNAV_*`` settings, which beat compose's defaults (one precedence:
+    compose < the caller's environment < ``extra_env``), except the launch's wiring
+    (:data:`WIRING`: the robot name and the Zenoh endpoints it rewrites)."""
+    return {k: v for k, v in environ.items()
+            if k.startswith("HSGNAV_") and not k.startswith(WIRING)}
 
 
 class LocalLauncher:

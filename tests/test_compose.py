@@ -87,6 +87,23 @@ def test_compose_variables_are_interpolated_as_docker_compose_does(tmp_path, mon
     assert gateway.env["HSGNAV_VLM_GATEWAY__BACKEND"] == "openai"
 
 
+def test_the_callers_hsgnav_settings_beat_compose_and_extra_env_beats_both(tmp_path,
+                                                                           monkeypatch):
+    compose = load_compose(default_compose_path())
+    monkeypatch.delenv("VLM_BACKEND", raising=False)
+    monkeypatch.setenv("HSGNAV_VLM_GATEWAY__BACKEND", "openai")
+    monkeypatch.setenv("HSGNAV_VLM_GATEWAY__CACHE_PATH", "mine.sqlite")
+    monkeypatch.setenv("HSGNAV_ZENOH__CONNECT", '["tcp/10.0.0.1:7447"]')   # wiring: not taken
+    monkeypatch.setenv("HSGNAV_ROBOT", "elsewhere")
+    (gateway,), rewriter = launch_specs(compose, ["vlm_gateway"], data_dir=tmp_path,
+                                        extra_env={"HSGNAV_VLM_GATEWAY__CACHE_PATH": "run.db"})
+    assert gateway.env["HSGNAV_VLM_GATEWAY__BACKEND"] == "openai"
+    assert gateway.env["HSGNAV_VLM_GATEWAY__CACHE_PATH"] == "run.db"
+    port = rewriter.ports["7447"]
+    assert gateway.env["HSGNAV_ZENOH__CONNECT"] == f'["tcp/127.0.0.1:{port}"]'
+    assert gateway.env["HSGNAV_ROBOT"] == "robot0"
+
+
 def test_model_server_profiles_are_optional_and_not_launched_locally(tmp_path):
     services = load_compose(default_compose_path())["services"]
     assert services["ollama"]["profiles"] == ["ollama"]
