@@ -61,11 +61,22 @@ class GatewayClient:
             timeout)
 
     async def verify(self, target: str, description: str, *, image_jpeg: bytes = b"",
+                     goal: m.Goal | None = None, candidate: m.ObjectBrief | None = None,
+                     neighbours: Sequence[m.ObjectBrief] = (), room: str = "",
+                     viewpoint_xy_m: tuple[float, float] | None = None,
                      deadline_s: float | None = None) -> m.VerifyReply:
         ms, timeout = self._deadline(deadline_s)
         return await self._call("verify", m.VerifyRequest(
-            target=target, description=description, image_jpeg=image_jpeg, deadline_ms=ms),
-            timeout)
+            target=target, description=description, image_jpeg=image_jpeg, deadline_ms=ms,
+            goal=goal, candidate=candidate, neighbours=list(neighbours), room=room,
+            viewpoint_xy_m=viewpoint_xy_m), timeout)
+
+    async def parse_goal(self, text: str, category: str = "", *,
+                         deadline_s: float | None = None) -> m.ParseGoalReply:
+        """The instance text as a :class:`~hsgnav.contracts.messages.Goal` (issue 25)."""
+        ms, timeout = self._deadline(deadline_s)
+        return await self._call("parse_goal", m.ParseGoalRequest(
+            text=text, category=category, deadline_ms=ms), timeout)
 
     async def embed(self, texts: Sequence[str], *,
                     deadline_s: float | None = None) -> tuple[np.ndarray, m.AnswerMeta]:

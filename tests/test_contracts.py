@@ -98,6 +98,21 @@ def test_domain_validation_names_the_field():
     assert info.value.field == "episode.task"
 
 
+@pytest.mark.parametrize("mutate, field", [
+    (lambda r: r["goal"]["relations"][0].update(kind="above"), "goal.relations[0].kind"),
+    (lambda r: r["goal"]["relations"][0].update(category=""), "goal.relations[0].category"),
+    (lambda r: r["goal"]["attributes"].update(smell="musty"), "goal.attributes"),
+    (lambda r: r["goal"].update(category=" "), "goal.category"),
+])
+def test_a_bad_textnav_goal_names_its_field(mutate, field):
+    raw = unpack(encode(m.VerifyRequest(
+        target="t", description="d", goal=SAMPLES["goal"])))
+    mutate(raw)
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.VerifyRequest)
+    assert info.value.field == field
+
+
 def test_observation_with_inconsistent_array_is_rejected():
     raw = unpack(encode(SAMPLES["observation"]))
     raw["depth_m"]["shape"] = [3, 5]

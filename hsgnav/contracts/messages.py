@@ -436,6 +436,77 @@ class ObjectBrief(Message):
     color_name: str = ""
     confidence: float = 1.0
     centroid_xy_m: tuple[float, float] | None = None
+    # its measured extent (bounding box, x y z in m) and height of its base above the floor;
+    # None: not measured
+    size_xyz_m: tuple[float, float, float] | None = None
+    base_z_m: float | None = None
+
+
+# --- TextInstanceNav (issue 25) ----------------------------------------------------------
+
+GOAL_ATTRIBUTES = ("color", "size", "material", "shape")
+GOAL_RELATIONS = ("near", "on", "under", "left_of", "right_of", "beside_door")
+
+
+class GoalRelation(Message):
+    """One relation of the goal instance: ``kind`` of an object of ``category``
+    (``beside_door``: of a doorway, ``category`` empty). ``left_of`` / ``right_of`` are as
+    seen from the doorway of the goal's room."""
+
+    kind: str
+    category: str = ""
+
+    def validate(self) -> None:
+        if self.kind not in GOAL_RELATIONS:
+            raise ValueError(f"kind: must be one of {', '.join(GOAL_RELATIONS)}, "
+                             f"got '{self.kind}'")
+        if self.kind != "beside_door" and not self.category.strip():
+            raise ValueError(f"category: a '{self.kind}' relation needs the other object's "
+                             "category")
+
+
+class Goal(Message):
+    """What an instance text asks for, parsed: the category, its attributes (keys of
+    :data:`GOAL_ATTRIBUTES`: "color": "blue", "size": "small"), its relations to other
+    objects, and the room it is said to be in ("" when the text names none)."""
+
+    category: str
+    attributes: dict[str, str] = {}
+    relations: list[GoalRelation] = []
+    room: str = ""
+    text: str = ""                   # the text it was parsed from
+
+    def validate(self) -> None:
+        if not self.category.strip():
+            raise ValueError("category: a goal needs a category")
+        for key in self.attributes:
+            if key not in GOAL_ATTRIBUTES:
+                raise ValueError(f"attributes: unknown attribute '{key}' "
+                                 f"(known: {', '.join(GOAL_ATTRIBUTES)})")
+        for i, relation in enumerate(self.relations):
+            try:
+                relation.validate()
+            except ValueError as exc:
+                raise ValueError(f"relations[{i}].{exc}") from None
+
+
+class ParseGoalRequest(Message):
+    """Parse an instance text into a :class:`Goal`; ``category`` is the episode's
+    object category when the caller knows it (the parse keeps it)."""
+
+    text: str
+    category: str = ""
+    deadline_ms: int = DEFAULT_DEADLINE_MS
+
+    def validate(self) -> None:
+        if not self.text.strip():
+            raise ValueError("text: empty instance text")
+        _check_deadline(self.deadline_ms)
+
+
+class ParseGoalReply(Message):
+    goal: Goal
+    meta: AnswerMeta
 
 
 class CaptionRequest(Message):
@@ -514,18 +585,33 @@ class PriorReply(Message):
 
 
 class VerifyRequest(Message):
-    """Is the described object (seen in ``image_jpeg``) the instance ``target`` names?"""
+    """Is the described object (seen in ``image_jpeg``) the instance ``target`` names?
+
+    TextInstanceNav (issue 25) adds what the agent observed: the parsed ``goal``, the
+    ``candidate`` (its label, measured colour and extent), its ``neighbours`` in the object
+    graph, the ``room`` it is in (its region's description) and the ``viewpoint_xy_m`` it
+    is seen from; a backend without vision answers from these."""
 
     target: str
     description: str
     image_jpeg: bytes = b""
     deadline_ms: int = DEFAULT_DEADLINE_MS
+    goal: Goal | None = None
+    candidate: ObjectBrief | None = None
+    neighbours: list[ObjectBrief] = []
+    room: str = ""
+    viewpoint_xy_m: tuple[float, float] | None = None
 
     def validate(self) -> None:
         if not self.target.strip():
             raise ValueError("target: empty target description")
         if not self.description.strip() and not self.image_jpeg:
             raise ValueError("description: needs a description or an image")
+        if self.goal is not None:
+            try:
+                self.goal.validate()
+            except ValueError as exc:
+                raise ValueError(f"goal.{exc}") from None
         _check_deadline(self.deadline_ms)
 
 

@@ -120,7 +120,8 @@ SAMPLES: dict[str, m.Message] = {
     "scene_graph_request": m.SceneGraphRequest(episode_uid="e0.1"),
     "answer_meta": META,
     "object_brief": m.ObjectBrief(label="tv_monitor", color_name="black",
-                                  centroid_xy_m=(0.5, 1.5)),
+                                  centroid_xy_m=(0.5, 1.5), size_xyz_m=(1.0, 0.1, 0.6),
+                                  base_z_m=0.5),
     "prior_candidate": m.PriorCandidate(id="z3", description="a bedroom with a dresser"),
     "prior_score": m.PriorScore(id="z3", score=0.25, reason="beds are typical of bedrooms"),
     "procedure_stats": m.ProcedureStats(requests=1, answered=1, cache_hits=0, errors={},
@@ -141,8 +142,12 @@ SAMPLES: dict[str, m.Message] = {
                     m.PriorCandidate(id="r2", description="a kitchen")]),
     "prior_reply": m.PriorReply(scores=[m.PriorScore(id="r1", score=0.9, reason="bathroom"),
                                         m.PriorScore(id="r2", score=0.05)], meta=META),
-    "verify_request": m.VerifyRequest(target="the blue sofa", description="a blue sofa",
-                                      image_jpeg=b"\xff\xd8\xff\xd9", deadline_ms=2000),
+    "verify_request": m.VerifyRequest(
+        target="the blue sofa", description="a blue sofa", image_jpeg=b"\xff\xd8\xff\xd9",
+        deadline_ms=2000, goal=m.Goal(category="sofa", attributes={"color": "blue"}),
+        candidate=m.ObjectBrief(label="sofa", color_name="blue", centroid_xy_m=(2.0, 1.0)),
+        neighbours=[m.ObjectBrief(label="coffee_table", centroid_xy_m=(2.0, 2.0))],
+        room="a living room", viewpoint_xy_m=(1.0, 1.0)),
     "verify_reply": m.VerifyReply(match=True, confidence=0.8, reason="category and colour",
                                   meta=META),
     "embed_request": m.EmbedRequest(texts=["toilet", "bathroom"], deadline_ms=2000),
@@ -155,6 +160,17 @@ SAMPLES: dict[str, m.Message] = {
                                   m.FrameDetection(label="lamp", score=0.5)],
         image_jpeg=b"\xff\xd8\xff\xd9", deadline_ms=2000),
     "frame_score_reply": m.FrameScoreReply(score=0.9, reason="bed seen (0.90)", meta=META),
+    "goal_relation": m.GoalRelation(kind="near", category="bookshelf"),
+    "goal": m.Goal(category="armchair", attributes={"color": "blue", "size": "small"},
+                   relations=[m.GoalRelation(kind="near", category="bookshelf")],
+                   room="study", text="the small blue armchair next to the bookshelf in "
+                                      "the study"),
+    "parse_goal_request": m.ParseGoalRequest(
+        text="the small blue armchair next to the bookshelf in the study",
+        category="armchair", deadline_ms=2000),
+    "parse_goal_reply": m.ParseGoalReply(
+        goal=m.Goal(category="armchair", attributes={"color": "blue"}, room="study"),
+        meta=META),
     "planner_summary_request": m.PlannerSummaryRequest(episode_uid="e0.1"),
     "planner_summary": m.PlannerSummary(
         episode_uid="e0.1", agent="hsg", steps=40,
