@@ -280,6 +280,9 @@ class PlannerSummary(Message):
     # issue 24: how many answers the planner waited for at the step they were due, by kind
     # (``priors``, ``frame_scores``); with ``answer_latency_steps`` = 0 nothing is counted
     answer_waits: dict[str, int] = {}
+    # TextInstanceNav (issue 25): the verifications (``verified``, ``rejected``,
+    # ``verify_failed``) and the steps held for them (``holds``)
+    instance: dict[str, int] = {}
 
 
 class EpisodeInfoRequest(Message):

@@ -15,6 +15,7 @@ from services.planner.follower import FollowerSettings
 from services.planner.graph_choice import GraphChoiceSettings
 from services.planner.greedy_agent import GreedySettings
 from services.planner.hsg_agent import HsgSettings
+from services.planner.instance import InstanceSettings
 from services.planner.oracle import OracleSettings
 from services.planner.registry import agent_spec
 from services.planner.vlfm import VlfmSettings
@@ -37,6 +38,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     oracle: OracleSettings = msgspec.field(default_factory=OracleSettings)
     vlfm: VlfmSettings = msgspec.field(default_factory=VlfmSettings)
     apexnav: ApexSettings = msgspec.field(default_factory=ApexSettings)
+    instance: InstanceSettings = msgspec.field(default_factory=InstanceSettings)
 
     def __post_init__(self) -> None:
         agent_spec(self.agent)         # raises naming the known agents
@@ -44,7 +46,7 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
             raise ValueError(f"graph_every: must be >= 1, got {self.graph_every}")
 
 
-GROUPS = ("follower", "graph", "hsg", "greedy", "oracle", "vlfm", "apexnav")
+GROUPS = ("follower", "graph", "hsg", "greedy", "oracle", "vlfm", "apexnav", "instance")
 SKIP = (*GROUPS, *COMMON_KEYS, "agent")   # not a run's to set
 # Keys renamed when the settings became groups (session 16), as the commands in
 # docs/BENCHMARKS.md and the archived runs write them.

@@ -27,6 +27,7 @@ from hsgnav.nav.motion import Pose2D
 from hsgnav.nav.occupancy import OCCUPIED
 from services.planner.agent import Decision, FrontierChooser, TargetRule, Task
 from services.planner.approach import ApproachGoal
+from services.planner.instance import InstanceGoal
 from services.planner.local_planner import FieldFollower, MotionSettings, turn_towards
 from services.planner.map_state import MapState
 
@@ -99,16 +100,20 @@ class _Memory:
     dead_frontiers: set[int] = field(default_factory=set)    # ... when its spot was given up
     way_back: tuple[float, float] | None = None   # the trail point backing out walks to ...
     way_back_steps: int = 0                        # ... and the steps it has taken
+    holds: int = 0                                 # steps held for a verification
 
 
 class FrontierFollower:
     """An :class:`~services.planner.agent.Agent`: the follower with ``chooser``'s frontiers."""
 
     def __init__(self, chooser: FrontierChooser, settings: FollowerSettings | None = None,
-                 target_rule: TargetRule | None = None) -> None:
+                 target_rule: TargetRule | None = None,
+                 instance: InstanceGoal | None = None) -> None:
         self.chooser = chooser
         self.s = settings or FollowerSettings()
         self.target_rule = target_rule    # None: the stable-label rule of target_objects
+        # TextInstanceNav: which instance the text means, and the check before the stop
+        self.instance = instance or InstanceGoal()
         self.reset(Task(""))
 
     @property
@@ -125,6 +130,7 @@ class FrontierFollower:
         self.chooser.reset(task)
         if self.target_rule is not None:
             self.target_rule.reset(task)
+        self.instance.reset(task)
 
     def summary(self) -> dict[str, dict[str, int]]:
         out = dict(self.chooser.summary())
@@ -132,20 +138,23 @@ class FrontierFollower:
                      "spots_given_up": len(self.m.dead_spots)}
         if any(watchdogs.values()):
             out["watchdogs"] = watchdogs
+        if self.instance.summary():
+            out["instance"] = self.instance.summary()
         return out
 
     # --- targets ---------------------------------------------------------------------
     def target_objects(self, state: MapState) -> list[ObjectInstance]:
         """Instances whose stable label is the target, strongly enough (the mapper fuses
         every view's label scores per instance), and that the agent's own target rule, if
-        it has one, accepts too."""
+        it has one, accepts too; for TextInstanceNav, the one the text most likely means
+        (:class:`~services.planner.instance.InstanceGoal`)."""
         stable = [o for o in state.objects.values()
                   if o.label == self.target
                   and o.label_scores.get(o.label, 0.0) >= self.s.min_target_score
                   and o.label_confidence >= self.s.min_target_confidence]
         if self.target_rule is not None:
-            return self.target_rule.targets(state, stable)
-        return stable
+            stable = self.target_rule.targets(state, stable)
+        return self.instance.targets(state, stable)
 
     def _approach_mask(self, state: MapState, objects: list[ObjectInstance]) -> np.ndarray:
         """The approach goal of ``objects`` (:class:`~services.planner.approach.ApproachGoal`)."""
@@ -311,6 +320,10 @@ class FrontierFollower:
         goal = self._approach_mask(state, targets)
         row, col = state.grid.world_to_cell(state.pose.x, state.pose.y)
         if state.grid.in_bounds(row, col) and goal[row, col]:
+            if self.instance.active and not self.instance.may_stop(targets[0]):
+                # TextInstanceNav: hold, looking left and right, until the verdict lands
+                self.m.holds += 1
+                return Decision("turn_left" if self.m.holds % 2 else "turn_right", "verify")
             return Decision("stop", "stop_at_target")
         action = self._follow(state, goal) if goal.any() else None
         return Decision(action, "approach") if action else None

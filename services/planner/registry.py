@@ -29,6 +29,9 @@ if TYPE_CHECKING:
 ROLES = ("method", "baseline", "oracle")
 ORACLE_PIPELINE = ("sim", "planner")
 MAP_PIPELINE = ("sim", "mapper", "planner")
+# fbe: the map and the gateway, which it asks nothing for ObjectNav and, for TextNav, to
+# parse the text and verify a candidate before it stops (as every agent does)
+MAP_GATEWAY_PIPELINE = ("sim", "mapper", "vlm_gateway", "planner")
 GRAPH_PIPELINE = ("sim", "mapper", "vlm_gateway", "hsg", "planner")
 FRAME_PIPELINE = ("sim", "mapper", "vlm_gateway", "planner")
 
@@ -66,6 +69,15 @@ class AgentSpec:
         return "hsg" in self.services
 
 
+def _follower(chooser, c: PlannerConfig, target_rule=None) -> Agent:
+    """The one follower of every map agent, with ``chooser`` (and its TextInstanceNav
+    goal, :mod:`services.planner.instance`)."""
+    from services.planner.follower import FrontierFollower
+    from services.planner.instance import InstanceGoal
+    return FrontierFollower(chooser, c.follower, target_rule=target_rule,
+                            instance=InstanceGoal(c.instance))
+
+
 def _oracle(c: PlannerConfig) -> Agent:
     from services.planner.oracle import OracleAgent
     return OracleAgent(c.oracle)
@@ -73,54 +85,50 @@ def _oracle(c: PlannerConfig) -> Agent:
 
 def _fbe(c: PlannerConfig) -> Agent:
     from services.planner.fbe import Nearest
-    from services.planner.follower import FrontierFollower
-    return FrontierFollower(Nearest(), c.follower)
+    return _follower(Nearest(), c)
 
 
 def _hsg(c: PlannerConfig) -> Agent:
-    from services.planner.follower import FrontierFollower
     from services.planner.hsg_agent import Hsg
-    return FrontierFollower(Hsg(c.hsg, c.graph, c.seed), c.follower)
+    return _follower(Hsg(c.hsg, c.graph, c.seed), c)
 
 
 def _vlfm(c: PlannerConfig) -> Agent:
-    from services.planner.follower import FrontierFollower
     from services.planner.vlfm import Vlfm
-    return FrontierFollower(Vlfm(c.vlfm), c.follower)
+    return _follower(Vlfm(c.vlfm), c)
 
 
 def _apexnav(c: PlannerConfig) -> Agent:
     from services.planner.apexnav import Apex, TargetFusion
-    from services.planner.follower import FrontierFollower
-    return FrontierFollower(Apex(c.apexnav, c.vlfm, c.seed), c.follower,
-                            target_rule=TargetFusion(c.apexnav))
+    return _follower(Apex(c.apexnav, c.vlfm, c.seed), c, target_rule=TargetFusion(c.apexnav))
 
 
 def _greedy(c: PlannerConfig) -> Agent:
-    from services.planner.follower import FrontierFollower
     from services.planner.greedy_agent import GraphGreedy
-    return FrontierFollower(GraphGreedy(c.greedy, c.graph, c.seed), c.follower)
+    return _follower(GraphGreedy(c.greedy, c.graph, c.seed), c)
 
 
 AGENTS: dict[str, AgentSpec] = {
     "hsg": AgentSpec(
         "hsg, the paper's (scene graph + belief POUCT over regions and zones)",
-        GRAPH_PIPELINE, _hsg, ("hsg", "graph", "follower"), role="method"),
+        GRAPH_PIPELINE, _hsg, ("hsg", "graph", "follower", "instance"), role="method"),
     "greedy-semantic": AgentSpec(
         "greedy-semantic (greedy over the scene graph: the best-valued frontier, no "
-        "search; the paper's H = 0)", GRAPH_PIPELINE, _greedy, ("greedy", "graph", "follower")),
+        "search; the paper's H = 0)", GRAPH_PIPELINE, _greedy,
+        ("greedy", "graph", "follower", "instance")),
     "vlfm": AgentSpec(
         "vlfm (VLFM-like: a value map of each frame's image-text score, the best-valued "
-        "frontier; no scene graph)", FRAME_PIPELINE, _vlfm, ("vlfm", "follower"),
+        "frontier; no scene graph)", FRAME_PIPELINE, _vlfm, ("vlfm", "follower", "instance"),
         frame_scores=True),
     "apexnav": AgentSpec(
         "apexnav (after ApexNav: vlfm's value map, an adaptive switch between the nearest "
         "frontier and a tour of the high-valued ones, target-centric fusion of each "
         "instance's views; no scene graph)", FRAME_PIPELINE, _apexnav,
-        ("apexnav", "vlfm", "follower"), frame_scores=True),
+        ("apexnav", "vlfm", "follower", "instance"), frame_scores=True),
     "fbe": AgentSpec(
-        "fbe (frontier exploration: the nearest frontier, no semantics)", MAP_PIPELINE, _fbe,
-        ("follower",)),
+        "fbe (frontier exploration: the nearest frontier, no semantics)", MAP_GATEWAY_PIPELINE,
+        _fbe,
+        ("follower", "instance")),
     "oracle": AgentSpec(
         "oracle (ground truth: a labelled upper bound)", ORACLE_PIPELINE, _oracle,
         ("oracle",), role="oracle"),

@@ -28,9 +28,13 @@ When it falls behind the sim's clock it folds in every update that came meanwhil
 decides on the newest only (the steps between are ticks the robot stands still,
 ``planner.realtime.steps_skipped``).
 
+TextInstanceNav episodes (an ``instance_text``): the gateway parses the text at the first
+step and verifies a candidate before the agent stops at it (:mod:`.text_goal`,
+:mod:`.instance`); both answers land like the others.
+
 The waits at a due step for an answer not yet in are counted per episode
-(``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``) and per service
-(``planner.prior_waits``, ``planner.frame_score_waits``).
+(``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``, ``verdicts``) and per
+service (``planner.prior_waits``, ``planner.frame_score_waits``, ``planner.verify_waits``).
 
 Either way it answers with ``sim/@rpc/step {step: t, action}``.
 """
@@ -68,6 +72,7 @@ from services.planner.config import PlannerConfig
 from services.planner.graph_view import GraphView
 from services.planner.map_state import MapState, ScoredFrame
 from services.planner.registry import agent_spec
+from services.planner.text_goal import TextGoal
 
 log = logging.getLogger(__name__)
 KEPT_SUMMARIES = 16   # episodes whose planner/@rpc/summary is kept after they ended
@@ -115,8 +120,11 @@ class PlannerService(Service[PlannerConfig]):
         node.serve(channel("planner.summary"), self._summary_rpc)
         if self.spec.reads_graph:
             self._graphs = node.subscribe(channel("hsg.graph"))
-        if self.spec.reads_graph or self.spec.frame_scores:
-            self._gateway = GatewayClient(node, deadline_s=self.config.prior_wait_s)
+        gateway = None
+        if "vlm_gateway" in self.spec.services:
+            gateway = self._gateway = GatewayClient(node, deadline_s=self.config.prior_wait_s)
+        self._text = TextGoal(node, gateway, self.config.answer_latency_steps, self._realtime,
+                              on_wait=lambda: self._waited("verdicts", "verify"))
 
     async def run(self) -> None:
         async for message in self._inputs:
@@ -153,6 +161,7 @@ class PlannerService(Service[PlannerConfig]):
             choices=dict(collections.Counter(chooser.get("choices", {})).most_common()),
             as_greedy=dict(sorted(chooser.get("as_greedy", {}).items())),
             watchdogs=dict(sorted(chooser.get("watchdogs", {}).items())),
+            instance=dict(sorted(chooser.get("instance", {}).items())),
             act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90),
             answer_waits=dict(sorted(self._waits.items())))
 
@@ -225,6 +234,9 @@ class PlannerService(Service[PlannerConfig]):
             if self.spec.frame_scores:
                 self._ask_frame_score(message)
                 self._scored += await self._land_frame_scores(message.step)
+        instance = getattr(self.agent, "instance", None)   # the map agents' TextNav goal
+        if instance is not None:
+            await self._text.land(message.step, instance, self._map)
         if not decide:
             return
         if self._scored:
@@ -232,6 +244,10 @@ class PlannerService(Service[PlannerConfig]):
         start = time.perf_counter()
         decision = self.agent.act(self._map)
         self._act_ms.append((time.perf_counter() - start) * 1e3)
+        if instance is not None:
+            knowledge = self.agent.knowledge
+            self._text.ask(message.step, instance, self._map,
+                           knowledge.view if knowledge is not None else None)
         action, reason = decision.action, decision.reason
         self.node.count(f"planner.reason.{reason}")
         self._reasons[reason] += 1
@@ -258,12 +274,15 @@ class PlannerService(Service[PlannerConfig]):
         task = Task(info.object_category, info.instance_text, info.agent_radius_m, truth,
                     hfov_deg=info.camera.hfov_deg, max_depth_m=info.camera.max_depth_m)
         self.agent.reset(task)
+        self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
+        instance = getattr(self.agent, "instance", None)
+        if instance is not None:
+            self._text.start(0, instance, info.object_category)
         self._priors.clear()
         self._frames.clear()
         self._scored = []
         self._waits.clear()
         self._target_text = task.target_text
-        self._map = MapState(uid, agent_radius_m=info.agent_radius_m)
         self._episode_uid = uid
         self._last_step = -1
         self._reasons.clear()
