@@ -1,5 +1,6 @@
 """Language-model latency off the control loop (issue 24, point 5): SR / SPL and wall time
-per episode against a server of fixed latency, lockstep with deterministic arrival.
+per episode against a server of fixed latency, lockstep with deterministic arrival, or in
+real time.
 
 For each latency L of ``--latencies`` (seconds), each k of L (k = ceil(L / ``--step-period-s``),
 the steps a robot at that rate makes while an answer is on its way; ``--k`` fixes it;
@@ -33,6 +34,12 @@ due and not yet in at their step; k = 0 counts none, every answer is waited for)
 from the services' counters summed over the invocations, hsg's answer waits
 (``hsg.answer_waits``), the gateway's requests merged into one in flight
 (``vlm.*.deduplicated``) and its errors by code; then the HTTP requests the server saw.
+
+``--realtime-hz HZ`` (issue 24's real-time half): the same runs with ``realtime_hz`` = HZ
+for every service instead of a k (answers are used when they arrive, the sim ticks on its
+own clock), into ``OUT/L{L}_rt{HZ}/{AGENT}/``; the table's idle steps per episode are the
+ticks the robot stood still because no action was in (``EpisodeMetrics.idle_steps``).
+Real time is not deterministic: run it on an otherwise idle machine, more than once.
 
 ``--dry-run`` prints each run's command and environment and runs nothing. Episodes default
 to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, made when
@@ -70,8 +77,8 @@ FRAME_ENV = {"HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
 RECORD = "bench_latency.json"                  # per run folder: one entry per invocation
 URL_PLACEHOLDER = "http://127.0.0.1:PORT/v1"     # the server's port is known once it runs
 HEADER = ("latency s", "k", "agent", "episodes", "SR %", "SPL", "wall/ep median s",
-          "wall/ep p90 s", "planner waits", "hsg waits", "deduplicated", "gateway errors",
-          "HTTP requests")
+          "wall/ep p90 s", "planner waits", "hsg waits", "idle steps/ep", "deduplicated",
+          "gateway errors", "HTTP requests")
 
 
 @dataclass(frozen=True)
@@ -82,8 +89,9 @@ class LatencyRun:
     latency_s: float
     k: int
     agent: str
-    out_dir: Path                   # OUT/L{L}_k{k}, the ``--out`` of its eval
+    out_dir: Path                   # OUT/L{L}_k{k} (real time: OUT/L{L}_rt{Hz}), its --out
     settings: tuple[tuple[str, str], ...]
+    realtime_hz: float = 0.0
 
     @property
     def run_dir(self) -> Path:
@@ -121,13 +129,25 @@ def label(latency_s: float) -> str:
     return f"{latency_s:g}"
 
 
+def _relative(path: Path) -> str:
+    """``path`` relative to the checkout when under it (the evals run there): no path of
+    this machine goes into a run.json."""
+    path = path.resolve()
+    try:
+        return str(path.relative_to(ROOT))
+    except ValueError:
+        return str(path)
+
+
 def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s: float,
                k: int | None = None, k0: bool = False, slots: int = 8,
-               procedures: list[str] | None = None, cache: bool = True
-               ) -> list[LatencyRun]:
+               procedures: list[str] | None = None, cache: bool = True,
+               realtime_hz: float = 0.0) -> list[LatencyRun]:
     """Every (latency, k, agent) run in order: per latency its k (``k``, else
     :func:`latency_steps`), then 0 with ``k0``; ``procedures`` None routes every procedure
-    to the server, else only those; ``cache=False`` switches the gateway's cache off."""
+    to the server, else only those; ``cache=False`` switches the gateway's cache off.
+    ``realtime_hz`` > 0: real time at that rate instead of lockstep (k does not apply: an
+    answer is used when it arrives), one run per latency and agent."""
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         raise ValueError(f"--agents: unknown {', '.join(unknown)} (known: {', '.join(AGENTS)})")
@@ -135,13 +155,19 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
         raise ValueError(f"--slots: must be >= 1, got {slots}")
     if k is not None and k < 0:
         raise ValueError(f"--k: must be >= 0, got {k}")
+    if not realtime_hz >= 0 or not math.isfinite(realtime_hz):
+        raise ValueError(f"--realtime-hz: must be a finite number >= 0, got {realtime_hz}")
     runs = []
     for latency in latencies:
         ks = [latency_steps(latency, period_s) if k is None else k]
         if k0 and ks[0] != 0:
             ks.append(0)
+        if realtime_hz > 0:
+            ks = [0]
         for steps in ks:
-            out_dir = out / f"L{label(latency)}_k{steps}"
+            folder = f"L{label(latency)}_" + (f"rt{realtime_hz:g}" if realtime_hz > 0
+                                               else f"k{steps}")
+            out_dir = out / folder
             for agent in agents:
                 services = AGENTS[agent].services
                 if "vlm_gateway" not in services:
@@ -153,11 +179,15 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
                     keys += [(f"vlm_gateway.routes.{p}", "openai") for p in procedures]
                 keys += [("vlm_gateway.openai.max_concurrency", str(slots)),
                          ("vlm_gateway.cache_path",
-                          str((out_dir / agent / "vlm_cache.sqlite").resolve()))]
+                          _relative(out_dir / agent / "vlm_cache.sqlite"))]
                 if not cache:
                     keys.append(("vlm_gateway.cache_enabled", "false"))
-                keys += [(f"{s}.answer_latency_steps", str(steps)) for s in services]
-                runs.append(LatencyRun(latency, steps, agent, out_dir, tuple(keys)))
+                if realtime_hz > 0:
+                    keys += [(f"{s}.realtime_hz", f"{realtime_hz:g}") for s in services]
+                else:
+                    keys += [(f"{s}.answer_latency_steps", str(steps)) for s in services]
+                runs.append(LatencyRun(latency, steps, agent, out_dir, tuple(keys),
+                                       realtime_hz))
     return runs
 
 
@@ -245,16 +275,19 @@ def summary_row(run: LatencyRun, lines: list[dict], record: dict) -> tuple:
         if ".errors." in key:
             errors[key.rsplit(".", 1)[-1]] += value
     failed = len(lines) - len(done)
+    idle = (f"{np.mean([int(line['metrics'].get('idle_steps', 0)) for line in done]):.1f}"
+            if done else "-")
     if done:
         sr = f"{100.0 * np.mean([bool(line['metrics']['success']) for line in done]):.1f}"
         spl = f"{np.mean([float(line['metrics']['spl']) for line in done]):.3f}"
         wall50, wall90 = (f"{v:.1f}" for v in np.percentile(walls, [50, 90]))
     else:
         sr = spl = wall50 = wall90 = "-"
-    return (label(run.latency_s), str(run.k), run.agent,
+    return (label(run.latency_s), f"rt {run.realtime_hz:g} Hz" if run.realtime_hz else str(run.k),
+            run.agent,
             f"{len(done)}" + (f" (+{failed} failed)" if failed else ""), sr, spl, wall50,
             wall90, _counts(waits) if done else "-",
-            str(hsg.get("hsg.answer_waits", 0)) if hsg else "-",
+            str(hsg.get("hsg.answer_waits", 0)) if hsg else "-", idle,
             str(dedup) if gateway else "-", _counts(errors) if gateway else "-",
             str(sum(http.values())) if invocations else "-")
 
@@ -309,6 +342,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="the robot's step period (default 0.5: 2 Hz)")
     parser.add_argument("--k", type=int, help="answer_latency_steps for every latency")
     parser.add_argument("--k0", action="store_true", help="also a k = 0 run per latency")
+    parser.add_argument("--realtime-hz", type=float, default=0.0,
+                        help="real time at this rate (e.g. 2) instead of lockstep")
     parser.add_argument("--slots", type=int, default=8, help="openai.max_concurrency")
     parser.add_argument("--procedures", help="only these to the server (comma-separated, "
                         "e.g. prior,frame_score); default: every procedure")
@@ -332,6 +367,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = build_runs(parse_latencies(args.latencies), args.agents.split(","),
                           out=args.out, period_s=args.step_period_s, k=args.k, k0=args.k0,
                           slots=args.slots, cache=not args.no_cache,
+                          realtime_hz=args.realtime_hz,
                           procedures=args.procedures.split(",") if args.procedures else None)
     except ValueError as exc:
         parser.error(str(exc))

@@ -71,7 +71,7 @@ def test_bench_latency_runs_one_eval_per_latency_k_and_agent_with_loadable_setti
         assert gateway.backend == "openai" and gateway.openai.base_url == url
         assert gateway.openai.max_concurrency == 8
         assert gateway.answer_latency_steps == run.k
-        assert Path(gateway.cache_path).parent == run.run_dir.resolve()
+        assert (ROOT / gateway.cache_path).parent == run.run_dir.resolve()
         cache_paths.add(gateway.cache_path)
         assert load_config(PlannerConfig, "planner", environ=env).answer_latency_steps == run.k
         argv = bench.eval_argv(run, url, episodes=tmp_path / "e.json.gz", scenes=tmp_path,
@@ -92,7 +92,7 @@ def test_bench_latency_refuses_bad_arguments_naming_them(bench, tmp_path):
     with pytest.raises(ValueError, match="--agents"):
         bench.build_runs([0.0], ["nope"], out=tmp_path, period_s=0.5)
     with pytest.raises(ValueError, match="--agents"):
-        bench.build_runs([0.0], ["fbe"], out=tmp_path, period_s=0.5)   # no gateway
+        bench.build_runs([0.0], ["oracle"], out=tmp_path, period_s=0.5)   # no gateway
     with pytest.raises(ValueError, match="--step-period-s"):
         bench.build_runs([0.5], ["hsg"], out=tmp_path, period_s=0.0)
     assert bench.latency_steps(0.3, 0.1) == 3 and bench.latency_steps(0.0, 0.5) == 0
@@ -118,7 +118,26 @@ def test_bench_latency_table_reads_the_run_folders(bench, tmp_path):
     row = bench.table([run]).splitlines()[2]
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells == ["2", "4", "hsg", "3 (+1 failed)", "66.7", "0.400", "20.0", "28.0",
-                     "priors 3", "4", "3", "overloaded 1, timeout 4", "7"]
+                     "priors 3", "4", "0.0", "3", "overloaded 1, timeout 4", "7"]
+
+
+def test_bench_latency_in_real_time_sets_realtime_hz_for_every_service_and_no_k(bench,
+                                                                               tmp_path):
+    runs = bench.build_runs([0.0, 2.0], ["hsg"], out=tmp_path, period_s=0.5, k0=True,
+                            realtime_hz=2.0)
+    assert [(r.latency_s, r.k, r.run_dir.parent.name) for r in runs] == [
+        (0.0, 0, "L0_rt2"), (2.0, 0, "L2_rt2")]
+    url = "http://127.0.0.1:8123/v1"
+    spec = parse_run(bench.run_spec_text(runs[1], url), "realistic")
+    env = {**os.environ, **bench.FRAME_ENV, **spec.env()}
+    check_run(spec, env)
+    from services.sim.service import SimConfig
+    for config, name in ((SimConfig, "sim"), (PlannerConfig, "planner"),
+                         (GatewayConfig, "vlm_gateway")):
+        loaded = load_config(config, name, environ=env)
+        assert loaded.realtime_hz == 2.0 and loaded.answer_latency_steps == 0
+    with pytest.raises(ValueError, match="--realtime-hz"):
+        bench.build_runs([0.0], ["hsg"], out=tmp_path, period_s=0.5, realtime_hz=-1)
 
 
 def test_bench_latency_dry_run_prints_every_run_and_runs_nothing(tmp_path):
