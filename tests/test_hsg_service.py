@@ -339,6 +339,9 @@ def test_with_an_answer_latency_nothing_waits_and_answers_land_k_steps_later(run
             zones = [n for n in tenth.nodes if n.layer == "zone"]
             assert zones and all(z.description == "a slow zone" for z in zones)
             assert hsg.node.counters["hsg.answer_waits"] >= 1
+            # the episode's waits go out with its graphs (the planner reports them)
+            assert (first.answer_waits, tenth.answer_waits) == (
+                0, hsg.node.counters["hsg.answer_waits"])
             assert hsg.node.counters.get("hsg.descriptions_late", 0) == 0
         finally:
             await hsg.stop()

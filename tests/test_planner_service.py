@@ -212,6 +212,8 @@ def test_a_frame_score_lands_latency_steps_later_with_the_pose_and_map_of_its_st
     occupancy (the agent has turned since), waited for then and counted in the episode's
     summary; a failed request lands as an unscored frame; k = 0: each step's own frame, at
     its step, no wait."""
+    import types
+
     import msgspec
 
     from hsgnav.contracts import messages as m
@@ -239,6 +241,9 @@ def test_a_frame_score_lands_latency_steps_later_with_the_pose_and_map_of_its_st
         assert counts["planner.frame_score_waits"] == 1
         assert counts["planner.frame_score_errors.timeout"] == 1
         assert planner._summary().answer_waits == {"frame_scores": 1}
+        planner._episode_uid = "e"                               # hsg's, from its graph
+        planner._graph = types.SimpleNamespace(episode_uid="e", answer_waits=3)
+        assert planner._summary().answer_waits == {"frame_scores": 1, "hsg": 3}
         planner._frames.clear()                                  # steps 12 and 13's
         now, counts = _frame_planner(0, delays_s=[0.01], scores=[0.4])
         message = at(10, 0.5)

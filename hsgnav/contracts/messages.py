@@ -756,6 +756,9 @@ class SceneGraph(Message):
     zone_ids: list[str]
     processing_ms: float = 0.0
     pending_descriptions: int = 0               # captions/summaries asked for, not yet back
+    # issue 24: the episode's gateway answers hsg waited for at the rebuild they were due
+    # (answer_latency_steps > 0), so far; the planner reports it as answer_waits["hsg"]
+    answer_waits: int = 0
 
 
 class SceneGraphRequest(Message):

@@ -124,7 +124,7 @@ def object_view(obj: ObjectInstance) -> ObjectView:
 
 
 def graph_message(uid: str, state: HsgState, version: int, processing_ms: float,
-                  pending: int) -> SceneGraph:
+                  pending: int, answer_waits: int = 0) -> SceneGraph:
     nodes = [GraphNode(id=n.id, layer=n.layer, centroid_xy_m=n.centroid_xy_m,
                        anchor_xy_m=n.anchor_xy_m, area_m2=n.area_m2, children=list(n.children),
                        object_ids=list(n.objects), parent=n.parent, description=n.description,
@@ -137,7 +137,7 @@ def graph_message(uid: str, state: HsgState, version: int, processing_ms: float,
                       nodes=nodes, edges=edges, origin_xy_m=part.origin_xy_m, cell_m=part.cell_m,
                       zone_raster=CompressedArray.from_numpy(state.zone_raster),
                       zone_ids=list(state.zone_ids), processing_ms=processing_ms,
-                      pending_descriptions=pending)
+                      pending_descriptions=pending, answer_waits=answer_waits)
 
 
 class HsgService(Service[HsgConfig]):
@@ -162,13 +162,17 @@ class HsgService(Service[HsgConfig]):
         self._recording = None
         self._republish_task: asyncio.Task | None = None
         self.describer: Describer | None = None
+        self._episode_waits = 0
         # k > 0 (module docstring): the answers in flight, by (kind, node id or texts,
         # members), and each landing's (text, backend, vector) or vectors
         self._answers: Arrivals | None = (
-            Arrivals(config.answer_latency_steps,
-                     on_wait=lambda: self.node.count("hsg.answer_waits"),
+            Arrivals(config.answer_latency_steps, on_wait=self._waited,
                      as_they_come=config.realtime_hz > 0)
             if config.answer_latency_steps > 0 or config.realtime_hz > 0 else None)
+
+    def _waited(self) -> None:
+        self._episode_waits += 1
+        self.node.count("hsg.answer_waits")
 
     async def start(self, node: Node) -> None:
         await super().start(node)
@@ -237,6 +241,7 @@ class HsgService(Service[HsgConfig]):
         self._updates_since = 0
         self._rebuilds = 0
         self._undrawn = None
+        self._episode_waits = 0
         restored = self._restore(uid) if resume else None
         if self.describer is not None:    # None before start (a test restoring a state)
             self.describer.reset(self.builder, self.map)
@@ -354,7 +359,8 @@ class HsgService(Service[HsgConfig]):
     async def _publish(self, state: HsgState, processing_ms: float) -> None:
         self.version += 1
         message = graph_message(self.map.episode_uid, state, self.version, processing_ms,
-                                self.describer.pending if self.describer else 0)
+                                self.describer.pending if self.describer else 0,
+                                self._episode_waits)
         self.latest = message
         self._persist(message)  # first: whatever was published survives a restart
         await self._graphs.put(message)

@@ -33,7 +33,8 @@ step and verifies a candidate before the agent stops at it (:mod:`.text_goal`,
 :mod:`.instance`); both answers land like the others.
 
 The waits at a due step for an answer not yet in are counted per episode
-(``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``, ``verdicts``) and per
+(``PlannerSummary.answer_waits``: ``priors``, ``frame_scores``, ``verdicts``, and ``hsg``,
+the scene graph's, as its newest graph reports them) and per
 service (``planner.prior_waits``, ``planner.frame_score_waits``, ``planner.verify_waits``).
 
 Either way it answers with ``sim/@rpc/step {step: t, action}``.
@@ -163,7 +164,16 @@ class PlannerService(Service[PlannerConfig]):
             watchdogs=dict(sorted(chooser.get("watchdogs", {}).items())),
             instance=dict(sorted(chooser.get("instance", {}).items())),
             act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90),
-            answer_waits=dict(sorted(self._waits.items())))
+            answer_waits=dict(sorted(self._episode_waits().items())))
+
+    def _episode_waits(self) -> dict[str, int]:
+        """The planner's waits by kind, and hsg's (as its newest graph of the episode
+        reports them)."""
+        waits = dict(self._waits)
+        graph = self._graph
+        if graph is not None and graph.episode_uid == self._episode_uid and graph.answer_waits:
+            waits["hsg"] = graph.answer_waits
+        return waits
 
     def _end_episode(self, note: str = "") -> None:
         """Keep the episode's summary for ``planner/@rpc/summary`` and log it (for a
