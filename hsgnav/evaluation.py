@@ -416,11 +416,11 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         for e in episodes:
             if e.episode_id in kept:
                 fh.write(result_line(spec.name, kept[e.episode_id]))
-    if not todo:
+    if not todo:   # nothing ran: the counters are the earlier invocation's, kept
         return _finish(spec, episodes, list(kept.values()), run_dir=run_dir,
                        scenes_dir=scenes_dir, detector=detector, workers=0,
                        max_steps=max_steps, wall_s=0.0, pictures=False, commit=commit,
-                       settings=settings)
+                       settings=settings, counters=_recorded_counters(run_dir / "run.json"))
     episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
     pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
@@ -530,6 +530,15 @@ def check_resume_settings(run_json: Path, settings: dict[str, str]) -> None:
                 f"--resume {run_json.parent.name}: {key} is {settings.get(key, '(unset)')!r} "
                 f"here and was {earlier.get(key, '(unset)')!r} in the episodes kept "
                 f"({run_json}); set it as before, or run into another --out")
+
+
+def _recorded_counters(run_json: Path) -> dict[str, dict[str, int]]:
+    """The ``service_counters`` of an earlier invocation's ``run.json``; {} without."""
+    try:
+        counters = json.loads(run_json.read_text(encoding="utf-8")).get("service_counters")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    return counters if isinstance(counters, dict) else {}
 
 
 def _recorded_commit(run_json: Path) -> str | None:

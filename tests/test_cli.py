@@ -214,6 +214,11 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     assert meta["commit"] == now
     assert meta["episode_commits"] == dict(sorted({"0123456789ab": 1, now: 1}.items()))
     assert load_run(run_dir).episode_commits == meta["episode_commits"]
+    # a --resume with nothing left to run keeps the counters of the invocation that ran
+    counters = meta["service_counters"]
+    assert counters.get("planner")
+    assert main([*args, "--resume"]) == 0
+    assert json.loads((run_dir / "run.json").read_text())["service_counters"] == counters
 
 
 def test_the_demo_describes_every_agent():
