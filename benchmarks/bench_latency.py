@@ -14,7 +14,8 @@ each agent of ``--agents``, this script
    ``vlm_gateway.openai.base_url``, ``vlm_gateway.openai.max_concurrency`` = ``--slots``;
    with ``--procedures`` only those are routed there, the rest stays offline), its answer
    cache in the run's own folder (``vlm_gateway.cache_path``: a latency's answers never come
-   from another's cache), and ``answer_latency_steps`` = k for every service the agent runs.
+   from another's cache), ``answer_latency_steps`` = k for every service the agent runs,
+   and deadlines of max(default, 4 L + 5 s) (:func:`deadline_keys`).
    Run-spec keys, not ``HSGNAV_VLM_GATEWAY__*`` variables: compose.yaml sets the gateway's
    backend, base URL and cache path itself, and the launcher lets those win over the
    caller's environment. Frames are 320x240 (``HSGNAV_SIM__WIDTH_PX`` / ``HEIGHT_PX``, as
@@ -139,6 +140,23 @@ def _relative(path: Path) -> str:
         return str(path)
 
 
+def deadline_keys(latency_s: float, services: tuple[str, ...]) -> list[tuple[str, str]]:
+    """Deadlines long enough for a server of ``latency_s`` with a queue: max(the default,
+    4 L + 5 s) for the planner's priors and frame scores and hsg's captions, so that an
+    answer fails only when the server does, not because it is slow (a failed answer is not
+    cached, a cached one never fails: results would depend on the episodes run before)."""
+    from services.hsg.service import HsgConfig
+    from services.planner.config import PlannerConfig
+
+    need = 4.0 * latency_s + 5.0
+    planner, hsg = PlannerConfig(), HsgConfig()
+    keys = [(f"planner.{k}", f"{max(getattr(planner, k), need):g}")
+            for k in ("prior_wait_s", "frame_score_wait_s")]
+    if "hsg" in services:
+        keys.append(("hsg.gateway_deadline_s", f"{max(hsg.gateway_deadline_s, need):g}"))
+    return keys
+
+
 def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s: float,
                k: int | None = None, k0: bool = False, slots: int = 8,
                procedures: list[str] | None = None, cache: bool = True,
@@ -182,6 +200,7 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
                           _relative(out_dir / agent / "vlm_cache.sqlite"))]
                 if not cache:
                     keys.append(("vlm_gateway.cache_enabled", "false"))
+                keys += deadline_keys(latency, services)
                 if realtime_hz > 0:
                     keys += [(f"{s}.realtime_hz", f"{realtime_hz:g}") for s in services]
                 else:

@@ -73,7 +73,9 @@ def test_bench_latency_runs_one_eval_per_latency_k_and_agent_with_loadable_setti
         assert gateway.answer_latency_steps == run.k
         assert (ROOT / gateway.cache_path).parent == run.run_dir.resolve()
         cache_paths.add(gateway.cache_path)
-        assert load_config(PlannerConfig, "planner", environ=env).answer_latency_steps == run.k
+        planner = load_config(PlannerConfig, "planner", environ=env)
+        assert planner.answer_latency_steps == run.k
+        assert planner.prior_wait_s == max(5.0, 4 * run.latency_s + 5)
         argv = bench.eval_argv(run, url, episodes=tmp_path / "e.json.gz", scenes=tmp_path,
                                detector="realistic", limit=40, max_steps=500, workers=1)
         assert argv[argv.index("--out") + 1] == str(run.out_dir) and "--resume" in argv
