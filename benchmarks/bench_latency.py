@@ -16,9 +16,8 @@ each agent of ``--agents``, this script
    cache in the run's own folder (``vlm_gateway.cache_path``: a latency's answers never come
    from another's cache), ``answer_latency_steps`` = k for every service the agent runs,
    and deadlines of max(default, 4 L + 5 s) (:func:`deadline_keys`).
-   Run-spec keys, not ``HSGNAV_VLM_GATEWAY__*`` variables: compose.yaml sets the gateway's
-   backend, base URL and cache path itself, and the launcher lets those win over the
-   caller's environment. Frames are 320x240 (``HSGNAV_SIM__WIDTH_PX`` / ``HEIGHT_PX``, as
+   Run-spec keys, not ``HSGNAV_*`` variables, so that the run's name and ``run.json`` carry
+   them as the run's own settings. Frames are 320x240 (``HSGNAV_SIM__WIDTH_PX`` / ``HEIGHT_PX``, as
    benchmarks/bench_issue23.sh). Results go to ``OUT/L{L}_k{k}/{AGENT}/``, with
    ``--resume`` so that a killed measurement goes on where it stopped;
 3. appends to ``OUT/L{L}_k{k}/{AGENT}/bench_latency.json`` what this invocation saw: the
