@@ -17,6 +17,9 @@ request in arrival order; with the script empty a default handler answers sensib
   occurs in the ``Found object:`` line, confidence 0.8;
 - chat asking for a frame score: 0.8 when the last word of the ``Target:`` line occurs in
   the line naming what the detector found, else 0.2;
+- chat asking for an instance goal (``parse_goal``): a plausible goal read from the
+  ``Instance text:`` line by :func:`fake_goal` (the ``Known category`` line, when there is
+  one, as its category);
 - any other chat: ``srv.caption`` (a fixed text);
 - embeddings: deterministic vectors of dimension :data:`EMBED_DIM` from a hash of each text.
 
@@ -144,15 +147,56 @@ def _candidates(messages: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return []
 
 
+FAKE_COLOURS = frozenset("red orange yellow green blue purple pink brown beige white gray grey "
+                         "black".split())
+FAKE_SIZES = {"small": "small", "little": "small", "large": "large", "big": "large",
+              "tall": "tall"}
+FAKE_RELATIONS = (("next to", "near"), ("beside", "near"), ("near", "near"),
+                  ("on top of", "on"), ("under", "under"), ("on", "on"))
+_ARTICLES = frozenset({"the", "a", "an"})
+
+
+def fake_goal(text: str, category: str = "") -> dict[str, Any]:
+    """The fake's parse of an instance text: the words before the first relation phrase
+    (:data:`FAKE_RELATIONS`) hold the category (their last word, unless ``category``) with
+    a colour and a size word; the first word after the phrase (articles skipped) is the
+    related object; the words after the last " in the " are the room."""
+    lowered = " ".join(text.lower().replace(",", " ").replace(".", " ").split())
+    room = ""
+    if " in the " in f" {lowered} ":
+        lowered, _, room = f" {lowered} ".rpartition(" in the ")
+        lowered, room = lowered.strip(), room.strip()
+    head, relations = lowered, []
+    padded = f" {lowered} "
+    found = [(padded.find(f" {phrase} "), phrase, kind) for phrase, kind in FAKE_RELATIONS
+             if f" {phrase} " in padded]
+    if found:
+        at, phrase, kind = min(found)
+        head = padded[:at].strip()
+        rest = [w for w in padded[at + len(phrase) + 2:].split() if w not in _ARTICLES]
+        if rest:
+            relations.append({"kind": kind, "category": rest[0]})
+    words = [w for w in head.split() if w not in _ARTICLES]
+    attributes = {"color": next((w for w in words if w in FAKE_COLOURS), ""),
+                  "size": next((FAKE_SIZES[w] for w in words if w in FAKE_SIZES), ""),
+                  "material": "", "shape": ""}
+    name = category or (words[-1] if words else "object")
+    return {"category": name, "attributes": attributes, "relations": relations, "room": room}
+
+
 def _asked_for(body: dict[str, Any]) -> str:
-    """``prior``, ``verify``, ``frame`` or ``text``: from the response_format schema, else the
-    prompt."""
+    """``prior``, ``verify``, ``frame``, ``goal`` or ``text``: from the response_format
+    schema, else the prompt."""
     schema = ((body.get("response_format") or {}).get("json_schema") or {}).get("schema") or {}
     keys = set(schema.get("properties") or {})
     if not keys:
         users = [m for m in body.get("messages", []) if m.get("role") == "user"]
         text = "\n".join(message_text(m) for m in users)
         keys = {k for k in ("scores", "match", "score") if f'{{"{k}":' in text}
+        if '"relations":' in text:
+            keys.add("relations")
+    if "relations" in keys:
+        return "goal"
     if "scores" in keys:
         return "prior"
     if "match" in keys:
@@ -366,6 +410,9 @@ class FakeOpenAI:
                           if "detector found" in line), "")
             seen = bool(target) and target[-1] in found
             return json.dumps({"score": 0.8 if seen else 0.2, "reason": "fake frame score"})
+        if asked == "goal":
+            return json.dumps(fake_goal(_line_value(text, "Instance text:"),
+                                        _line_value(text, "Known category (keep it):")))
         return self.caption
 
     def _embeddings(self, body: dict[str, Any]) -> dict[str, Any]:

@@ -438,7 +438,7 @@ def test_embed_is_the_same_in_another_process(backend: OfflineBackend) -> None:
 
 
 def test_backend_identity_and_deadline(backend: OfflineBackend) -> None:
-    assert backend.name == "offline" and backend.model == "commonsense-v2"
+    assert backend.name == "offline" and backend.model == "commonsense-v3"
     assert backend.procedures == frozenset(PROCEDURES)
     assert backend.state() == "closed"
     asyncio.run(backend.aclose())

@@ -274,7 +274,7 @@ def test_embedding_rows_sorted_by_index_and_checked(srv, run):
 def test_no_embed_model_no_embed_procedure(srv, run):
     error, backend = go(run, srv.base_url, lambda b: attempt(b.embed(["x"], within(5))))
     assert backend.procedures == frozenset({"caption", "summarize", "prior", "verify",
-                                            "frame_score"})
+                                            "frame_score", "parse_goal"})
     assert_error(error, ErrorCode.BAD_REQUEST, "embed_model")
     assert srv.requests == []
 

@@ -11,7 +11,10 @@ written by hand from general commonsense knowledge of homes. It holds
 - ``object_object``: symmetric "usually found near" strengths in [0, 1];
 - ``room_room`` (optional): symmetric strengths in [0, 1] of how usually a door or an
   opening joins two room types (a bathroom off a bedroom, a pantry off a kitchen); pairs
-  left out get :data:`ADJACENCY_FLOOR`.
+  left out get :data:`ADJACENCY_FLOOR`;
+- ``attributes`` and ``object_size`` (optional): the words of an instance's size, material
+  and shape and the typical extent of objects, read and checked by :mod:`.goal_words`
+  (:attr:`Knowledge.extra` keeps every section this class does not read).
 
 :class:`Knowledge` validates the file (a bad value raises ``ValueError`` naming the field,
 such as ``object_room.toilet.bathroom: 1.7 not in [0, 1]``) and offers
@@ -57,6 +60,8 @@ ADJACENCY_FLOOR = 0.05       # room_room strength of a pair the file does not li
 
 KINDS = ("room", "object", "color", "relation")
 _SECTIONS = {"room": "rooms", "object": "objects", "color": "colors", "relation": "relations"}
+_READ_HERE = frozenset({"format", "version", "source", "typicality_floor", "object_room",
+                        "object_object", "room_room", *_SECTIONS.values()})
 _NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 _TOKEN = re.compile(r"[a-z0-9]+")
 _NUMBER_WORDS = {
@@ -138,7 +143,7 @@ class Knowledge:
         "path", "digest", "version", "source", "floor", "rooms", "objects", "colors", "relations",
         "kind_of", "_typ", "_near", "_color_near", "_lexicon", "_vocab", "_fold_vocab",
         "_lengths", "_typ_rows", "_object_index", "_log_typ", "_mean_typ", "_parse_cached",
-        "_next_room",
+        "_next_room", "extra",
     )
 
     def __init__(self, data: Mapping[str, Any], path: str = "<dict>") -> None:
@@ -233,6 +238,9 @@ class Knowledge:
         self._log_typ = np.log(np.stack([self._typ_rows[obj] for obj in self.objects]))
         self._mean_typ = {obj: float(row.mean()) for obj, row in self._typ_rows.items()}
         self._parse_cached = lru_cache(maxsize=16384)(self._parse)
+        # the sections read elsewhere (:mod:`.goal_words`), as they are in the file
+        self.extra: Mapping[str, Any] = MappingProxyType(
+            {k: v for k, v in data.items() if k not in _READ_HERE})
 
     # --- loading and validation ----------------------------------------------------------
 

@@ -1,7 +1,8 @@
 """The gateway service: every language and vision-language call of hsgnav goes through here.
 
 Procedures (``vlm_gateway/@rpc/…``): ``caption``, ``summarize``, ``prior``, ``verify``,
-``embed``, ``frame_score`` (VLFM's one score of a whole frame) and ``stats``. Each procedure
+``embed``, ``frame_score`` (VLFM's one score of a whole frame), ``parse_goal`` (an instance
+text as a goal, TextInstanceNav) and ``stats``. Each procedure
 is routed to a backend by configuration (``backend`` for all, ``routes`` to override one,
 e.g. ``{embed: minilm, prior: minilm}``).
 
@@ -16,8 +17,9 @@ Never blocking the caller:
 - failures are typed (``timeout``, ``overloaded``, ``backend_unavailable``,
   ``invalid_answer``, ``bad_request``) so that callers fall back.
 
-Answers go through a persistent content-addressed cache (:mod:`.cache`), so a rerun makes
-no inference call and answers identically; ``embed`` is cached per text.
+Every answer is checked (:mod:`.checks`) and goes through a persistent content-addressed
+cache (:mod:`.cache`), so a rerun makes no inference call and answers identically;
+``embed`` is cached per text.
 
 Single flight (:mod:`.flights`, ``deduplicate``, on by default): a request identical to one
 still in flight (the same cache key: procedure, backend, model, fingerprint and body) is
@@ -34,9 +36,7 @@ Queue depth, latency percentiles, cache hit rate and error counts are in ``@rpc/
 from __future__ import annotations
 
 import asyncio
-import collections
 import logging
-import math
 import time
 from collections.abc import Awaitable, Callable
 from typing import Any
@@ -56,10 +56,12 @@ from hsgnav.contracts.messages import (
     FrameScoreRequest,
     GatewayStats,
     GatewayStatsRequest,
+    Goal,
+    ParseGoalReply,
+    ParseGoalRequest,
     PriorReply,
     PriorRequest,
     PriorScore,
-    ProcedureStats,
     SummarizeReply,
     SummarizeRequest,
     VerifyReply,
@@ -69,18 +71,19 @@ from hsgnav.contracts.registry import channel
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, ServiceFault
 from hsgnav.runtime.service import Service, service_main
-from services.vlm_gateway.backends.base import PROCEDURES, Backend, FrameScore
+from services.vlm_gateway.backends.base import PROCEDURES, Backend
 from services.vlm_gateway.backends.minilm import MiniLMBackend, MiniLMSettings
 from services.vlm_gateway.backends.offline import OfflineBackend
 from services.vlm_gateway.backends.openai import OpenAIBackend, OpenAISettings
 from services.vlm_gateway.cache import AnswerCache, cache_key
+from services.vlm_gateway.checks import check_frame_score, check_goal, check_scores, check_verdict
 from services.vlm_gateway.errors import GatewayError
 from services.vlm_gateway.flights import Flights
+from services.vlm_gateway.stats import Tally
 
 log = logging.getLogger(__name__)
 
 BACKENDS = ("offline", "openai", "minilm")
-LATENCY_WINDOW = 2048      # latencies kept per procedure for the percentiles
 
 
 class GatewayConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
@@ -133,26 +136,6 @@ def fingerprint(backend: Backend) -> str:
     return method() if callable(method) else ""
 
 
-class _ProcedureStats:
-    def __init__(self) -> None:
-        self.requests = 0
-        self.answered = 0
-        self.cache_hits = 0
-        self.deduplicated = 0      # requests that waited on an identical one's call
-        self.errors: collections.Counter[str] = collections.Counter()
-        self.latencies_ms: collections.deque[float] = collections.deque(maxlen=LATENCY_WINDOW)
-
-    def message(self) -> ProcedureStats:
-        if self.latencies_ms:
-            p50, p90, p99 = np.percentile(np.asarray(self.latencies_ms), [50, 90, 99])
-        else:
-            p50 = p90 = p99 = 0.0
-        return ProcedureStats(requests=self.requests, answered=self.answered,
-                              cache_hits=self.cache_hits, errors=dict(self.errors),
-                              latency_p50_ms=float(p50), latency_p90_ms=float(p90),
-                              latency_p99_ms=float(p99))
-
-
 class Gateway:
     """The gateway without Zenoh: routing, slots, deadlines, cache and statistics.
 
@@ -186,7 +169,7 @@ class Gateway:
         self.flights = Flights()
         self.waiting = 0
         self.in_flight = 0
-        self.stats = {p: _ProcedureStats() for p in PROCEDURES}
+        self.stats = {p: Tally() for p in PROCEDURES}
 
     async def start(self) -> None:
         for backend in self.backends.values():
@@ -214,7 +197,7 @@ class Gateway:
     async def prior(self, request: PriorRequest) -> PriorReply:
         async def call(backend: Backend, deadline: float) -> list[PriorScore]:
             scores = await backend.prior(request, deadline)
-            _check_scores(request, scores, backend.name)
+            check_scores(request, scores, backend.name)
             return scores
 
         scores, meta = await self._answer("prior", request, list[PriorScore], call)
@@ -223,9 +206,7 @@ class Gateway:
     async def verify(self, request: VerifyRequest) -> VerifyReply:
         async def call(backend: Backend, deadline: float) -> list[Any]:
             v = await backend.verify(request, deadline)
-            if not 0.0 <= v.confidence <= 1.0:
-                raise GatewayError(ErrorCode.INVALID_ANSWER, f"{backend.name}: confidence "
-                                   f"{v.confidence} not in [0, 1]")
+            check_verdict(v, backend.name)
             return [bool(v.match), float(v.confidence), str(v.reason)]
 
         (match, confidence, reason), meta = await self._answer(
@@ -276,12 +257,21 @@ class Gateway:
     async def frame_score(self, request: FrameScoreRequest) -> FrameScoreReply:
         async def call(backend: Backend, deadline: float) -> list[Any]:
             answer = await backend.frame_score(request, deadline)
-            _check_frame_score(answer, backend.name)
+            check_frame_score(answer, backend.name)
             return [float(answer.score), answer.reason]
 
         (score, reason), meta = await self._answer("frame_score", request, tuple[float, str],
                                                    call)
         return FrameScoreReply(score=score, reason=reason, meta=meta)
+
+    async def parse_goal(self, request: ParseGoalRequest) -> ParseGoalReply:
+        async def call(backend: Backend, deadline: float) -> Goal:
+            goal = await backend.parse_goal(request, deadline)
+            check_goal(request, goal, backend.name)
+            return goal
+
+        goal, meta = await self._answer("parse_goal", request, Goal, call)
+        return ParseGoalReply(goal=goal, meta=meta)
 
     def stats_message(self, _request: GatewayStatsRequest | None = None) -> GatewayStats:
         hits = self.cache.hits
@@ -388,7 +378,7 @@ class Gateway:
         raise GatewayError(ErrorCode.TIMEOUT, f"{backend.name} did not answer within "
                            f"{deadline_ms} ms")
 
-    def _done(self, stats: _ProcedureStats, backend: Backend, start: float,
+    def _done(self, stats: Tally, backend: Backend, start: float,
               cached: bool) -> AnswerMeta:
         latency_ms = (time.monotonic() - start) * 1000.0
         stats.answered += 1
@@ -397,36 +387,14 @@ class Gateway:
                           cached=cached)
 
     @staticmethod
-    def _failed(stats: _ProcedureStats, exc: GatewayError) -> None:
+    def _failed(stats: Tally, exc: GatewayError) -> None:
         stats.errors[exc.code.value] += 1
         log.info("%s", exc.message)
 
 
-def _check_scores(request: PriorRequest, scores: list[PriorScore], backend: str) -> None:
-    ids = [c.id for c in request.candidates]
-    if [s.id for s in scores] != ids:
-        raise GatewayError(ErrorCode.INVALID_ANSWER, f"{backend}: prior ids "
-                           f"{[s.id for s in scores]} do not match the candidates {ids}")
-    for s in scores:
-        if not 0.0 <= s.score <= 1.0:
-            raise GatewayError(ErrorCode.INVALID_ANSWER,
-                               f"{backend}: prior score {s.score} of '{s.id}' not in [0, 1]")
-
-
-def _check_frame_score(answer: FrameScore, backend: str) -> None:
-    score = answer.score
-    if (not isinstance(score, int | float) or isinstance(score, bool)
-            or not math.isfinite(score) or not 0.0 <= score <= 1.0):
-        raise GatewayError(ErrorCode.INVALID_ANSWER,
-                           f"{backend}: frame score {score!r} not a number in [0, 1]")
-    if not isinstance(answer.reason, str):
-        raise GatewayError(ErrorCode.INVALID_ANSWER, f"{backend}: frame score reason "
-                           f"{answer.reason!r} is not a string")
-
-
 class GatewayService(Service[GatewayConfig]):
-    """Captions, summaries, semantic priors, target verification, embeddings and frame
-    scores."""
+    """Captions, summaries, semantic priors, target verification, embeddings, frame scores
+    and instance goals."""
 
     name = "vlm_gateway"
 

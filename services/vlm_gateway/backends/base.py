@@ -1,6 +1,6 @@
 """What every backend implements.
 
-A backend answers the six procedures from the typed wire requests and returns plain
+A backend answers the procedures from the typed wire requests and returns plain
 results; the service adds the cache, the queue, deadlines and :class:`AnswerMeta`.
 ``deadline`` is an absolute ``time.monotonic()`` instant: a backend must give up (raise
 ``GatewayError(ErrorCode.TIMEOUT, ...)``) rather than run past it. A backend that does not
@@ -18,13 +18,15 @@ from hsgnav.contracts.messages import (
     CaptionRequest,
     EmbedRequest,
     FrameScoreRequest,
+    Goal,
+    ParseGoalRequest,
     PriorRequest,
     PriorScore,
     SummarizeRequest,
     VerifyRequest,
 )
 
-PROCEDURES = ("caption", "summarize", "prior", "verify", "embed", "frame_score")
+PROCEDURES = ("caption", "summarize", "prior", "verify", "embed", "frame_score", "parse_goal")
 
 
 @dataclass(frozen=True)
@@ -61,6 +63,10 @@ class Backend(Protocol):
 
     async def frame_score(self, request: FrameScoreRequest, deadline: float) -> FrameScore:
         """One score in [0, 1] of the whole frame against ``request.prompt_text()``."""
+        ...
+
+    async def parse_goal(self, request: ParseGoalRequest, deadline: float) -> Goal:
+        """The instance text as a goal (TextInstanceNav); the request's category kept."""
         ...
 
     def state(self) -> str:

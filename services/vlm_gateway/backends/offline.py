@@ -27,11 +27,16 @@ with no vision model offline, a caption or verdict rests on the objects and text
   known object or room scores :data:`NEUTRAL` everywhere. "A room next to D" (:data:`NEXT_ROOM`,
   what the planner asks for the unexplored space past a region's frontiers) scores the
   target's typicality expected under :meth:`Knowledge.next_room_posterior` of D's room
-  posterior: what D holds is not in that room, so D's mentions do not count.
+  posterior: what D holds is not in that room, so D's mentions do not count. A target that
+  is an instance text (more than a bare category) is raised further by its room hint and
+  its relations' objects named in the description (:mod:`.instance_prior`).
 - ``verify``: the head categories must agree (a kind of the target counts, at lower
   confidence); a colour stated on both that differs means no match; related objects and the
   room the target states raise confidence when the description has them and lower it a
-  little when it does not (absence is no contradiction).
+  little when it does not (absence is no contradiction). With the parsed ``goal`` and the
+  ``candidate`` in the request (TextInstanceNav), the verdict rests on what the agent
+  observed instead: :mod:`.observed`.
+- ``parse_goal``: the instance text read by the grammar of :mod:`..goal_parse`.
 - ``embed``: a concept space [rooms, objects, colours] plus :data:`HASH_DIMS` hashed
   dimensions for words the knowledge lacks. An object spreads into the rooms it is typical
   of and the objects it stands near, a room into its typical objects, so "toilet" lies
@@ -42,6 +47,7 @@ with no vision model offline, a caption or verdict rests on the objects and text
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import re
@@ -54,7 +60,9 @@ from hsgnav.contracts.messages import (
     CaptionRequest,
     ErrorCode,
     FrameScoreRequest,
+    Goal,
     ObjectBrief,
+    ParseGoalRequest,
     PriorCandidate,
     PriorRequest,
     PriorScore,
@@ -63,7 +71,11 @@ from hsgnav.contracts.messages import (
 )
 from services.vlm_gateway.backends.base import PROCEDURES, FrameScore, Verdict, unit_rows
 from services.vlm_gateway.backends.frame import score_frame
+from services.vlm_gateway.backends.instance_prior import instance_score
+from services.vlm_gateway.backends.observed import verify_observed
 from services.vlm_gateway.errors import GatewayError
+from services.vlm_gateway.goal_parse import is_bare, parse_goal
+from services.vlm_gateway.goal_words import GoalWords
 from services.vlm_gateway.knowledge import Knowledge, ObjectRef, Parsed, tokens
 
 NO_OBJECTS = "an area with no recognised objects"
@@ -159,7 +171,7 @@ class _Group:
 
 
 class OfflineBackend:
-    """Answers all six procedures from :class:`Knowledge`; see the module docstring."""
+    """Answers every procedure from :class:`Knowledge`; see the module docstring."""
 
     name = "offline"
     procedures = frozenset(PROCEDURES)
@@ -167,6 +179,7 @@ class OfflineBackend:
     def __init__(self, knowledge: Knowledge | None = None) -> None:
         self.knowledge = knowledge or Knowledge.load()
         self.model = f"commonsense-v{self.knowledge.version}"
+        self.words = GoalWords(self.knowledge)
         self._concepts = self._concept_vectors()
 
     def fingerprint(self) -> str:
@@ -299,7 +312,25 @@ class OfflineBackend:
         if target.head is None and target.room is None:
             reason = "the target names no known object or room; neutral"
             return [PriorScore(id=c.id, score=NEUTRAL, reason=reason) for c in request.candidates]
-        return [self._prior_one(target, c) for c in request.candidates]
+        goal = self._instance_goal(request.target)
+        if goal is None:
+            return [self._prior_one(target, c) for c in request.candidates]
+        kn = self.knowledge
+        color = kn.canonical_color(goal.attributes.get("color", ""))
+        room = next(iter(kn.parse(goal.room).rooms), None) if goal.room else None
+        base = dataclasses.replace(target, head=ObjectRef(goal.category, color), room=room)
+        return [instance_score(kn, goal, goal.category, c.description, self._prior_one(base, c),
+                               next_room=NEXT_ROOM.match(c.description) is not None,
+                               inferred_cap=INFERRED_CAP)
+                for c in request.candidates]
+
+    def _instance_goal(self, text: str) -> Goal | None:
+        """The goal of an instance text; None for a bare category or an unreadable text."""
+        try:
+            goal = parse_goal(self.words, text)
+        except GatewayError:
+            return None
+        return None if is_bare(goal) else goal
 
     def _prior_one(self, target: Parsed, candidate: PriorCandidate) -> PriorScore:
         kn = self.knowledge
@@ -411,6 +442,8 @@ class OfflineBackend:
 
     async def verify(self, request: VerifyRequest, deadline: float) -> Verdict:
         _check_deadline(deadline, "verify")
+        if request.goal is not None and request.candidate is not None:
+            return verify_observed(self.words, request)
         kn = self.knowledge
         target, d = kn.parse(request.target), kn.parse(request.description)
         if target.head is None:
@@ -481,6 +514,12 @@ class OfflineBackend:
         if missing:
             return Verdict(False, 0.55, f"target unknown to the knowledge; missing {missing[0]}")
         return Verdict(True, 0.55, "target unknown to the knowledge; all its words are described")
+
+    # --- parse_goal ----------------------------------------------------------------------
+
+    async def parse_goal(self, request: ParseGoalRequest, deadline: float) -> Goal:
+        _check_deadline(deadline, "parse_goal")
+        return parse_goal(self.words, request.text, request.category)
 
     # --- frame_score ---------------------------------------------------------------------
 

@@ -18,15 +18,17 @@ never blocks a caller and never hands it an unchecked answer:
   the deadline is not slept: the call gives up at once with ``BACKEND_UNAVAILABLE``. Other
   4xx replies are ``BAD_REQUEST`` (with the server's message), never retried; retries used
   up are ``BACKEND_UNAVAILABLE`` naming the last failure.
-- **Answers are checked here**, whatever the server claims to enforce. ``prior``,
-  ``verify`` and ``frame_score`` (the frame's image and the prompt, or without an image a
-  list of the frame's detections) ask for JSON by ``response_format`` (a JSON schema) *and*
-  in the prompt, so servers without structured output still answer; the reply is parsed
-  (bare or in a ```` ```json ```` fence, after any ``<think>…</think>`` block) and checked:
-  types, ranges (nothing is clamped), every candidate id exactly once. An invalid answer
-  gets one repair turn (the conversation, the invalid answer, and a message naming what was
-  wrong); still invalid is ``INVALID_ANSWER``. A reply that is not a chat completion at all is
-  ``INVALID_ANSWER`` without repair: the server, not the model, is at fault.
+- **Answers are checked here**, whatever the server claims to enforce. ``prior``, ``verify``
+  (with TextInstanceNav's parsed goal and observations as text, when the request has them),
+  ``frame_score`` (the frame's image and the prompt, or without an image a list of the
+  frame's detections) and ``parse_goal`` (:mod:`.goal_prompts`) ask for JSON by
+  ``response_format`` (a JSON schema) *and* in the prompt, so servers without structured
+  output still answer; the reply is parsed (bare or in a ```` ```json ```` fence, after any
+  ``<think>…</think>`` block) and checked: types, ranges (nothing is clamped), every
+  candidate id exactly once. An invalid answer gets one repair turn (the conversation, the
+  invalid answer, and a message naming what was wrong); still invalid is ``INVALID_ANSWER``.
+  A reply that is not a chat completion at all is ``INVALID_ANSWER`` without repair: the
+  server, not the model, is at fault.
 - **Circuit breaker.** ``breaker_failures`` consecutive calls ending in ``TIMEOUT`` or
   ``BACKEND_UNAVAILABLE`` open it: calls then fail at once with ``BACKEND_UNAVAILABLE`` for
   ``breaker_reset_s``; then one trial call is let through (``half_open``) and its outcome
@@ -62,18 +64,31 @@ from hsgnav.contracts.messages import (
     ErrorCode,
     FrameDetection,
     FrameScoreRequest,
+    Goal,
     ObjectBrief,
+    ParseGoalRequest,
     PriorRequest,
     PriorScore,
     SummarizeRequest,
     VerifyRequest,
 )
 from services.vlm_gateway.backends.base import PROCEDURES, FrameScore, Verdict, unit_rows
+from services.vlm_gateway.backends.goal_prompts import (
+    GOAL_SCHEMA,
+    GOAL_SCHEMA_NAME,
+    GoalAnswerError,
+    check_goal,
+    goal_user_text,
+    observed_lines,
+)
 from services.vlm_gateway.errors import GatewayError
+from services.vlm_gateway.goal_words import GoalWords, default_words
 
 log = logging.getLogger(__name__)
 
-PROMPT_VERSION = "openai-prompts/1"    # part of the cache fingerprint: bump on prompt edits
+# Part of the cache fingerprint: bump on prompt edits. (Issue 25's additions change no
+# prompt of a request that could be sent before them: no bump.)
+PROMPT_VERSION = "openai-prompts/1"
 PRIOR_SCHEMA_NAME = "prior_scores"
 VERIFY_SCHEMA_NAME = "verify_verdict"
 FRAME_SCHEMA_NAME = "frame_score"
@@ -213,6 +228,7 @@ def verify_messages(request: VerifyRequest) -> Messages:
         lines.append(f"Found object: {request.description}")
     if request.image_jpeg:
         lines.append("The image shows the found object.")
+    lines += observed_lines(request)
     lines += ["Is the found object the target instance? Check the category and every detail "
               "the target states (colour, material, size, nearby objects, room); a different "
               "category or a contradicting detail means no match. Give your confidence in "
@@ -220,6 +236,10 @@ def verify_messages(request: VerifyRequest) -> Messages:
               "Answer with JSON only, in exactly this shape:", VERIFY_SHAPE]
     return [{"role": "system", "content": _JSON_SYSTEM},
             _user("\n".join(lines), request.image_jpeg)]
+
+
+def goal_messages(request: ParseGoalRequest) -> Messages:
+    return [{"role": "system", "content": _JSON_SYSTEM}, _user(goal_user_text(request))]
 
 
 def describe_detections(detections: list[FrameDetection]) -> str:
@@ -390,6 +410,15 @@ def check_verdict(answer: Any) -> Verdict:
     _check_reason(reason, "reason", problems)
     _raise_if(problems)
     return Verdict(match=match, confidence=float(answer["confidence"]), reason=reason)
+
+
+def check_goal_answer(answer: Any, request: ParseGoalRequest,
+                      words: GoalWords | None = None) -> Goal:
+    """:func:`.goal_prompts.check_goal`, its failures as :class:`AnswerError`."""
+    try:
+        return check_goal(answer, request, words or default_words())
+    except GoalAnswerError as exc:
+        raise AnswerError(str(exc)) from None
 
 
 def check_frame_score(answer: Any) -> FrameScore:
@@ -599,6 +628,12 @@ class OpenAIBackend:
             return await self._structured(frame_messages(request), FRAME_SCHEMA_NAME,
                                           FRAME_SCHEMA, check_frame_score, deadline)
 
+    async def parse_goal(self, request: ParseGoalRequest, deadline: float) -> Goal:
+        with self._breaker.call():
+            return await self._structured(goal_messages(request), GOAL_SCHEMA_NAME,
+                                          GOAL_SCHEMA, lambda a: check_goal_answer(a, request),
+                                          deadline)
+
     async def embed(self, texts: list[str], deadline: float) -> np.ndarray:
         if not self.settings.embed_model:
             raise GatewayError(ErrorCode.BAD_REQUEST,
@@ -631,11 +666,12 @@ class OpenAIBackend:
         return {**self._counters, "breaker_opened": self._breaker.opened}
 
     def fingerprint(self) -> str:
-        """What changes answers besides ``model``: prompts, sampling, the embedding model."""
+        """What changes answers besides ``model``: prompts, sampling, the embedding model,
+        and the knowledge file that ``parse_goal`` answers are read through."""
         s = self.settings
         return (f"{PROMPT_VERSION};temperature={s.temperature};max_tokens={s.max_tokens};"
                 f"seed={s.seed};structured={int(s.structured_output)};"
-                f"embed_model={s.embed_model}")
+                f"embed_model={s.embed_model};words={default_words().knowledge.digest}")
 
     async def aclose(self) -> None:
         if self._own_client:
