@@ -14,7 +14,9 @@ request in arrival order; with the script empty a default handler answers sensib
   array of ``{"id", ...}`` in the last user message holding one; 0.9 when a word of the
   ``Target object:`` line occurs in the description, else 0.1;
 - chat asking for a verdict: ``match`` when the last word of the ``Target instance:`` line
-  occurs in the ``Found object:`` line, confidence 0.8;
+  occurs in the ``Found object:`` line, confidence 0.8; with a ``Parsed target:`` line
+  (TextInstanceNav), when its category occurs in the ``Found object:`` or the
+  ``Observed candidate:`` line;
 - chat asking for a frame score: 0.8 when the last word of the ``Target:`` line occurs in
   the line naming what the detector found, else 0.2;
 - chat asking for an instance goal (``parse_goal``): a plausible goal read from the
@@ -403,6 +405,10 @@ class FakeOpenAI:
             target = _line_value(text, "Target instance:").lower().split()
             found = _line_value(text, "Found object:").lower()
             match = bool(target) and target[-1] in found
+            parsed = _line_value(text, "Parsed target: category").split(";")[0].strip()
+            if parsed:
+                seen = f"{found} {_line_value(text, 'Observed candidate:').lower()}"
+                match = parsed.lower() in seen or parsed.lower().replace("_", " ") in seen
             return json.dumps({"match": match, "confidence": 0.8, "reason": "fake check"})
         if asked == "frame":
             target = _line_value(text, "Target:").lower().split()

@@ -224,6 +224,27 @@ def test_goal_answers_are_checked_and_read_through_the_vocabulary(words):
             check_goal_answer(bad, request, words)
 
 
+def test_verify_over_openai_reads_the_parsed_goal(run, monkeypatch):
+    """The fake accepts a candidate of the parsed goal's category (so that a TextNav
+    evaluation against it can stop), whatever the text's last word."""
+    monkeypatch.delenv("OPENAI_API_KEY", raising=False)
+    goal = Goal(category="tv_monitor", relations=[near("sofa")], text="the tv by the sofa")
+
+    async def main():
+        with FakeOpenAI() as srv:
+            gw = openai_gateway(srv)
+            try:
+                replies = [await gw.verify(m.VerifyRequest(
+                    target=goal.text, description=f"a black {label}", goal=goal,
+                    candidate=ObjectBrief(label=label, color_name="black")))
+                    for label in ("tv_monitor", "sofa")]
+            finally:
+                await gw.close()
+        assert [r.match for r in replies] == [True, False]
+        assert replies[0].meta.backend == "openai"
+    run(main())
+
+
 def test_the_verify_prompt_carries_the_goal_and_the_observations():
     plain = m.VerifyRequest(target="the blue sofa", description="a blue sofa")
     assert observed_lines(plain) == []
