@@ -49,14 +49,31 @@ def test_the_rule_keeps_the_best_matching_instance_and_never_a_rejected_one():
     shelf = obj(3, "bookshelf", 6.0, 1.0)
     state = _state(near, far, shelf)
     assert rule.targets(state, [near, far]) == [far]
-    rule.set_verdict(far.id, False)
+    everything = [near, far, shelf]
+    rule.set_verdict(far.id, False, rule.around(far, everything))
     assert rule.targets(state, [near, far]) == [near]
-    rule.set_verdict(near.id, False)
+    rule.set_verdict(near.id, False, rule.around(near, everything))
     assert rule.targets(state, [near, far]) == []
     objectnav = InstanceGoal()
     objectnav.reset(Task("armchair"))
     assert objectnav.targets(state, [near, far]) == [near, far] and not objectnav.active
     assert objectnav.may_stop(near)
+
+
+def test_a_rejected_instance_is_judged_again_once_more_is_mapped_around_it():
+    rule = InstanceGoal()
+    rule.reset(Task("armchair", instance_text=GOAL.text))
+    chair = obj(1, "armchair", 1.0, 0.0, "blue")
+    lamp = obj(2, "lamp", 1.5, 0.0)
+    state = _state(chair, lamp)
+    rule.set_verdict(chair.id, False, rule.around(chair, [chair, lamp]))
+    assert rule.around(chair, [chair, lamp]) == {2}
+    assert rule.targets(state, [chair]) == []
+    far = obj(3, "bookshelf", 9.0, 0.0)                       # outside the radius: no news
+    assert rule.targets(_state(chair, lamp, far), [chair]) == []
+    shelf = obj(4, "bookshelf", 1.0, 1.0)                     # the related object, mapped
+    assert rule.targets(_state(chair, lamp, shelf), [chair]) == [chair]
+    assert rule.counts["reopened"] == 1 and not rule.may_stop(chair)   # asked again
 
 
 def test_a_stop_waits_for_the_verdict_and_no_verify_stops_at_once():

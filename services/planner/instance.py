@@ -4,7 +4,9 @@ the stop.
 An episode with an ``instance_text`` has a :class:`~hsgnav.contracts.messages.Goal` (the
 gateway's parse of the text; until it lands, or if it fails, the bare category). Of the
 instances the follower's label rule accepts, :class:`InstanceGoal` keeps one at a time,
-the best by :func:`match`, never one the gateway has rejected; the follower approaches it,
+the best by :func:`match`, never one the gateway has rejected (while nothing new is mapped
+around it: a verdict on a candidate whose related object had not been seen yet is asked
+again once more of its surroundings is mapped); the follower approaches it,
 and at the stop it asks :meth:`InstanceGoal.may_stop`: with ``verify`` on, only an instance
 the gateway's ``verify`` accepted may be stopped at (the paper's VLM check), and until the
 verdict lands the follower holds where it is (``Decision(..., "verify")``). ``verify`` off
@@ -102,8 +104,11 @@ class InstanceGoal:
     def reset_goal(self, goal: Goal | None) -> None:
         self.goal = goal                       # None: not a TextNav episode
         self.verdicts: dict[int, bool] = {}    # instance id -> the gateway's verdict
+        # instance id -> the mapped instances around it when it was judged
+        self.judged_with: dict[int, frozenset[int]] = {}
         self.asked: list[int] = []             # verifications to ask for (the service)
-        self.counts = {"verified": 0, "rejected": 0, "verify_failed": 0, "holds": 0}
+        self.counts = {"verified": 0, "rejected": 0, "reopened": 0, "verify_failed": 0,
+                       "holds": 0}
 
     # --- the TargetRule protocol -------------------------------------------------------
     def reset(self, task) -> None:
@@ -117,10 +122,15 @@ class InstanceGoal:
         """The one candidate to go for: the best by :func:`match` of those not rejected."""
         if self.goal is None or not candidates:
             return candidates
+        others = list(state.objects.values())
+        for o in candidates:
+            if self.verdicts.get(o.id) is False and \
+                    not self.around(o, others) <= self.judged_with.get(o.id, frozenset()):
+                del self.verdicts[o.id]        # more is mapped around it: judge it again
+                self.counts["reopened"] += 1
         open_ = [o for o in candidates if self.verdicts.get(o.id) is not False]
         if not open_:
             return []
-        others = list(state.objects.values())
 
         def rank(o: ObjectInstance) -> tuple[int, int]:
             sat, contra = match(self.goal, o, [p for p in others if p.id != o.id],
@@ -153,8 +163,17 @@ class InstanceGoal:
         out, self.asked = self.asked, []
         return out
 
-    def set_verdict(self, obj_id: int, accepted: bool) -> None:
+    def around(self, obj: ObjectInstance, others: list[ObjectInstance]) -> frozenset[int]:
+        """The ids of the mapped instances within ``neighbour_radius_m`` of ``obj``."""
+        xy = obj.centroid_xyz_m[:2]
+        return frozenset(o.id for o in others if o.id != obj.id and
+                         math.dist(xy, o.centroid_xyz_m[:2]) <= self.s.neighbour_radius_m)
+
+    def set_verdict(self, obj_id: int, accepted: bool,
+                    judged_with: frozenset[int] = frozenset()) -> None:
+        """The gateway's verdict on ``obj_id``, judged with ``judged_with`` around it."""
         self.verdicts[obj_id] = accepted
+        self.judged_with[obj_id] = judged_with
         self.counts["verified" if accepted else "rejected"] += 1
 
     def fallback_verdict(self, obj: ObjectInstance, others: list[ObjectInstance]) -> bool:
@@ -164,6 +183,7 @@ class InstanceGoal:
         _, contra = match(self.goal, obj, others, self.s.near_m)
         accepted = contra == 0
         self.verdicts[obj.id] = accepted
+        self.judged_with[obj.id] = self.around(obj, others)
         return accepted
 
     def summary(self) -> dict[str, int]:

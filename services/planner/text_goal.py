@@ -16,7 +16,6 @@ broken gateway costs accuracy, never the episode.
 from __future__ import annotations
 
 import logging
-import math
 
 from hsgnav.contracts.messages import Goal, KeyframeRequest
 from hsgnav.contracts.registry import channel
@@ -48,7 +47,7 @@ class TextGoal:
         self._answers.clear()
         if not goal.active or self.gateway is None:
             return
-        self._answers.ask(step, ("parse", None), self.gateway.parse_goal(
+        self._answers.ask(step, ("parse", None, frozenset()), self.gateway.parse_goal(
             goal.goal.text, category, deadline_s=goal.s.parse_wait_s))
 
     def ask(self, step: int, goal: InstanceGoal, state: MapState,
@@ -62,14 +61,15 @@ class TextGoal:
             if self.gateway is None:
                 self._fall_back(goal, obj_id, state, "no gateway")
                 continue
-            self._answers.ask(step, ("verify", obj_id), self._verify(goal, obj_id, state,
-                                                                     graph))
+            around = goal.around(obj, list(state.objects.values()))
+            self._answers.ask(step, ("verify", obj_id, around),
+                              self._verify(goal, obj_id, state, graph))
         return bool(asked)
 
     async def land(self, step: int, goal: InstanceGoal, state: MapState) -> None:
         """Fold in the parse and the verdicts due at ``step``."""
         for landed in await self._answers.land(step):
-            kind, obj_id = landed.key
+            kind, obj_id, around = landed.key
             try:
                 reply = landed.result()
             except RpcError as exc:
@@ -80,7 +80,7 @@ class TextGoal:
             if kind == "parse":
                 self._set_goal(goal, reply.goal)
             else:
-                goal.set_verdict(obj_id, reply.match)
+                goal.set_verdict(obj_id, reply.match, around)
                 log.info("episode %s: instance %d %s by the gateway (%s)", state.episode_uid,
                          obj_id, "accepted" if reply.match else "rejected", reply.reason)
 
@@ -107,9 +107,8 @@ class TextGoal:
                       graph: GraphView | None):
         obj = state.objects[obj_id]
         xy = obj.centroid_xyz_m[:2]
-        neighbours = [brief(o) for o in state.objects.values()
-                      if o.id != obj_id
-                      and math.dist(xy, o.centroid_xyz_m[:2]) <= goal.s.neighbour_radius_m]
+        around = goal.around(obj, list(state.objects.values()))
+        neighbours = [brief(state.objects[i]) for i in sorted(around)]
         room = ""
         if graph is not None:
             region = graph.region_of(graph.zone_at(xy))
