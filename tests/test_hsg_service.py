@@ -347,3 +347,34 @@ def test_with_an_answer_latency_nothing_waits_and_answers_land_k_steps_later(run
             await hsg.stop()
             await node.close()
     run(main())
+
+
+def test_an_episode_uid_that_is_not_a_plain_name_never_becomes_a_path(run, tmp_path):
+    """issue 26: a crafted uid ("../x") is rejected and counted, nothing is written outside
+    state_dir, and the running episode goes on."""
+    from hsgnav.paths import child_dir
+
+    for bad in ("../evil", "a/b", ".hidden", "", "x" * 200, "a..b"):
+        with pytest.raises(ValueError, match="episode_uid"):
+            child_dir(tmp_path, bad)
+    assert child_dir(tmp_path, "hallway_0000_ep001.3") == tmp_path / "hallway_0000_ep001.3"
+
+    async def main():
+        node = await open_node()
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, describe=False, embed=False)
+        try:
+            await pub.put(update("e7", 0, OBJECTS, full=True))
+            await next_graph(graphs, step=0)
+            await pub.put(update("../../evil", 0, OBJECTS, full=True))
+            for _ in range(100):
+                if hsg.node.counters.get("hsg.rejected"):
+                    break
+                await asyncio.sleep(0.05)
+            assert hsg.node.counters["hsg.rejected"] == 1
+            assert hsg.map.episode_uid == "e7"
+            assert not (tmp_path.parent / "evil").exists()
+            assert sorted(p.name for p in (tmp_path / "hsg").iterdir()) == ["e7"]
+        finally:
+            await hsg.stop()
+            await node.close()
+    run(main())

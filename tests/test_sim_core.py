@@ -240,3 +240,18 @@ def test_with_allow_sliding_the_agent_slides_along_what_blocks_it():
     assert ends[False][-1] == ends[False][-2]
     assert ends[True][-1] != ends[False][-1]
     assert len(set(ends[True])) > len(set(ends[False]))
+
+
+def test_an_episode_id_that_is_not_a_plain_name_is_refused_naming_the_field():
+    """issue 26: the episode's uid names files downstream (hsg's state_dir/{uid})."""
+    import msgspec
+
+    from services.sim.core import SimFault
+
+    core = make_core()
+    spec = episode_spec(load_episodes(DATA / "two_rooms.episodes.json")[0])
+    for bad in ("../x", "a b", ".e", "e" * 121):
+        with pytest.raises(SimFault) as err:
+            core.reset(msgspec.structs.replace(spec, episode_id=bad), 10)
+        assert err.value.code is ErrorCode.BAD_REQUEST
+        assert err.value.field == "episode.episode_id"

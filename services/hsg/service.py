@@ -58,6 +58,7 @@ from hsgnav.contracts.messages import (
 from hsgnav.contracts.registry import channel
 from hsgnav.gateway_client import GatewayClient
 from hsgnav.map_view import MapSnapshot
+from hsgnav.paths import child_dir
 from hsgnav.runtime.arrivals import Arrivals
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, RpcError, ServiceFault
@@ -218,6 +219,8 @@ class HsgService(Service[HsgConfig]):
     # --- the update loop -----------------------------------------------------------------
     async def _on_update(self, update: MapUpdate) -> None:
         if self.map is None or update.episode_uid != self.map.episode_uid:
+            self._episode_dir(update.episode_uid)   # a uid that is no plain name: rejected
+            # before it can end the running episode
             # A restarted hsg joins an episode midway (step > 0) and resumes it; step 0 is a
             # new episode, even if a state with the same uid is on disk from an earlier run.
             self._start_episode(update.episode_uid, resume=update.step > 0)
@@ -412,9 +415,11 @@ class HsgService(Service[HsgConfig]):
 
     # --- persistence ---------------------------------------------------------------------
     def _episode_dir(self, uid: str) -> Path | None:
+        """``state_dir/uid``; ValueError (the update is rejected, counted) for a uid that
+        is not a plain name (it comes from the wire: :func:`hsgnav.paths.child_dir`)."""
         if not self.config.state_dir:
             return None
-        return Path(self.config.state_dir) / uid
+        return child_dir(self.config.state_dir, uid)
 
     def _persist(self, message: SceneGraph) -> None:
         folder = self._episode_dir(message.episode_uid)

@@ -29,6 +29,7 @@ from hsgnav.nav.geodesic import distance_field, geodesic_distance_xy
 from hsgnav.nav.grid import NavGrid, build_nav_grid
 from hsgnav.nav.motion import Pose2D, apply_action
 from hsgnav.nav.viewpoints import goal_view_points
+from hsgnav.paths import MAX_ID, is_plain_id
 from hsgnav.scene.model import Scene
 from services.sim.camera import CameraProfile
 from services.sim.world import Frame, SimWorld
@@ -153,6 +154,11 @@ class SimCore:
 
     # --- episodes ----------------------------------------------------------------------
     def reset(self, spec: EpisodeSpec, max_steps: int) -> tuple[EpisodeInfo, Pose]:
+        if not is_plain_id(spec.episode_id):
+            # the uid made of it names files downstream (hsg's state_dir/{uid})
+            raise SimFault(ErrorCode.BAD_REQUEST, f"{spec.episode_id!r} is not a plain name "
+                           f"(1-{MAX_ID} of A-Z a-z 0-9 . _ -, starting with a letter or "
+                           "digit)", "episode.episode_id")
         assets = self.assets(spec.scene_id)
         scene_ids = {o.id for o in assets.scene.objects}
         for i, goal in enumerate(spec.goal_object_ids):
