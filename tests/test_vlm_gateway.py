@@ -302,6 +302,25 @@ def test_a_corrupt_cache_entry_is_a_counted_miss(tmp_path):
     reopened.close()
 
 
+def test_a_cache_file_that_is_no_database_is_moved_aside_and_a_fresh_one_starts(tmp_path):
+    """issue 26: a corrupt SQLite file stopped the gateway at start."""
+    path = tmp_path / "c.sqlite"
+    path.write_bytes(b"SQLite format 3\x00" + b"\x13" * 4000)     # a header, then garbage
+    cache = AnswerCache(path)
+    assert cache.moved_aside is not None and cache.moved_aside.read_bytes().startswith(
+        b"SQLite format 3")
+    assert cache.get("k", str) is None
+    cache.put("k", "caption", "offline", "m", "text")
+    assert cache.get("k", str) == "text" and len(cache) == 1
+    cache.close()
+    again = AnswerCache(path)                                        # sound now: kept
+    assert again.moved_aside is None and again.get("k", str) == "text"
+    again.close()
+    text = tmp_path / "t.sqlite"
+    text.write_text("not a database at all")
+    assert AnswerCache(text).moved_aside is not None
+
+
 NO_ORACLE = textwrap.dedent("""
     import asyncio, sys
     from hsgnav.contracts import messages as m
