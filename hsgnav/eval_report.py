@@ -135,11 +135,17 @@ def load_run(run_dir: Path) -> Run:
     episodes: dict[str, Mapping[str, Any]] = {}
     commits: collections.Counter[str] = collections.Counter()
     path = run_dir / "episodes.jsonl"
-    lines = path.read_text(encoding="utf-8").splitlines() if path.is_file() else []
+    lines = path.read_bytes().splitlines() if path.is_file() else []
+    unreadable = 0
     for i, line in enumerate(lines):
         if not line.strip():
             continue
-        row = json.loads(line)
+        try:
+            row = json.loads(line.decode("utf-8"))
+        except ValueError:   # a run killed mid-write, or bytes that are not UTF-8
+            unreadable += 1
+            error_list.append((f"line{i + 1}", "unreadable line"))
+            continue
         ep = row.get("episode") or {}
         ep_id = str(ep.get("episode_id", f"line{i + 1}"))
         ids.append(ep_id)

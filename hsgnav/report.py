@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,8 @@ from hsgnav.breakdown import breakdown, episode_family
 from hsgnav.episodes.model import Episode
 from hsgnav.metrics import failure_category, summarize
 from hsgnav.runner import EpisodeResult
+
+log = logging.getLogger(__name__)
 
 ROW_HEADER = ("episode", "scene", "target", "d0 m", "steps", "success", "SPL", "SoftSPL",
               "DTG m", "category", "wall s")
@@ -146,9 +149,10 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode],
     """The episodes of ``episodes`` that an ``episodes.jsonl`` file already holds with
     metrics, by episode id (for resuming a run). A line whose episode differs from the one
     of the same id in ``episodes`` (another episode file), a line without metrics (an
-    error: run it again) and a line that does not parse (a run killed mid-write) are
-    skipped. A line's ``commit`` is kept; ``commit`` is the one of a line without it (a
-    line written before lines had one)."""
+    error: run it again) and a line that does not parse (a run killed mid-write, bytes that
+    are not UTF-8) are skipped, the unreadable ones reported in one warning, so that their
+    episodes run again. A line's ``commit`` is kept; ``commit`` is the one of a line
+    without it (a line written before lines had one)."""
     from hsgnav.contracts.messages import EpisodeMetrics, PlannerSummary
 
     wanted = {e.episode_id: e for e in episodes}
@@ -156,9 +160,15 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode],
     path = Path(path)
     if not path.is_file():
         return done
-    for text in path.read_text(encoding="utf-8").splitlines():
+    unreadable = []
+    for number, raw in enumerate(path.read_bytes().splitlines(), start=1):
         try:
-            line = json.loads(text)
+            line = json.loads(raw.decode("utf-8"))
+        except ValueError:        # UnicodeDecodeError and JSONDecodeError alike
+            if raw.strip():
+                unreadable.append(number)
+            continue
+        try:
             episode = wanted.get(line["episode"]["episode_id"])
             if episode is None or line["episode"] != json.loads(json.dumps(episode.to_dict())):
                 continue
@@ -173,6 +183,9 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode],
                                                  float(line.get("wall_s", 0.0)),
                                                  commit=line_commit(line, commit),
                                                  planner=planner)
+    if unreadable:
+        log.warning("%s: %d unreadable line(s) skipped (line %s); their episodes run again",
+                    path, len(unreadable), ", ".join(map(str, unreadable[:10])))
     return done
 
 

@@ -383,3 +383,27 @@ def test_paired_intervals_stay_within_the_range_of_a_difference():
         lo, hi = paired_bootstrap(diffs)["ci95"]
         assert -1.0 <= lo <= hi <= 1.0
     assert paired_bootstrap([100.0] * 4)["ci95"] == [100.0, 100.0]
+
+
+def test_a_truncated_or_undecodable_line_is_reported_and_the_rest_kept(tmp_path, caplog):
+    """issue 26: the report and --resume crashed on a line a killed run left half written
+    or on bytes that are not UTF-8."""
+    import logging
+
+    from hsgnav.episodes.model import Episode
+    from hsgnav.eval_report import load_run
+    from hsgnav.report import read_result_lines
+
+    write_run(tmp_path, "r", "fbe", {}, {"e0": "success", "e1": "never"})
+    path = tmp_path / "r" / "episodes.jsonl"
+    path.write_bytes(path.read_bytes() + b'{"agent": "fbe", "epis\n\xff\xfe not utf-8\n')
+    run = load_run(tmp_path / "r")
+    assert len(run.metrics) == 2 and run.errors == 2
+    assert [why for _, why in run.error_list] == ["unreadable line"] * 2
+    episodes = [Episode(episode_id=e, scene_id="two_rooms", task="objectnav",
+                        start_position=(0.0, 0.0), start_yaw_rad=0.0,
+                        object_category="bed", goal_object_ids=("o1",)) for e in ("e0", "e1")]
+    caplog.set_level(logging.WARNING, logger="hsgnav.report")
+    assert read_result_lines(path, episodes) == {}   # no crash (these lines are another
+    #                                                  episode file's), the rest reported
+    assert "2 unreadable line(s) skipped (line 3, 4)" in caplog.text
