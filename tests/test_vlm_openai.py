@@ -559,18 +559,31 @@ def test_half_open_lets_one_trial_through(srv, run):
     assert (text, state) == (srv.caption, "closed")
 
 
-def test_timeouts_count_for_the_breaker_invalid_answers_do_not(srv, run):
-    srv.script(Fault.invalid_json(), Fault.status(404), Fault.delay(2.0))
+def test_timeouts_and_invalid_answers_count_for_the_breaker_a_client_error_does_not(srv,
+                                                                                   run):
+    """issue 26: a server answering garbage cost a request (and its repair) per step."""
+    srv.script(Fault.status(404), Fault.delay(2.0))
 
     async def job(b: OpenAIBackend) -> list[str]:
         states = []
-        for _ in range(3):
+        for _ in range(2):
             await attempt(b.caption(CAPTION, within(5)))
             states.append(b.state())
         return states
 
     states, _ = go(run, srv.base_url, job, breaker_failures=1, read_timeout_s=0.2)
-    assert states == ["closed", "closed", "open"]
+    assert states == ["closed", "open"]
+    srv.script(*[Fault.invalid_json()] * 4)
+
+    async def garbage(b: OpenAIBackend) -> list[str]:
+        states = []
+        for _ in range(3):
+            await attempt(b.prior(PRIOR, within(5)))
+            states.append(b.state())
+        return states
+
+    states, _ = go(run, srv.base_url, garbage, breaker_failures=2)
+    assert states == ["closed", "open", "open"]
 
 
 # --- concurrency ----------------------------------------------------------------------

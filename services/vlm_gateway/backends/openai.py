@@ -29,11 +29,13 @@ never blocks a caller and never hands it an unchecked answer:
   invalid answer, and a message naming what was wrong); still invalid is ``INVALID_ANSWER``.
   A reply that is not a chat completion at all is ``INVALID_ANSWER`` without repair: the
   server, not the model, is at fault.
-- **Circuit breaker.** ``breaker_failures`` consecutive calls ending in ``TIMEOUT`` or
-  ``BACKEND_UNAVAILABLE`` open it: calls then fail at once with ``BACKEND_UNAVAILABLE`` for
-  ``breaker_reset_s``; then one trial call is let through (``half_open``) and its outcome
-  closes or reopens the breaker. Any answer from the server, even an invalid one or a
-  refusal, shows it is up and counts as a success.
+- **Circuit breaker.** ``breaker_failures`` consecutive calls ending in ``TIMEOUT``,
+  ``BACKEND_UNAVAILABLE`` or ``INVALID_ANSWER`` (after its repair turn) open it: calls then
+  fail at once with ``BACKEND_UNAVAILABLE`` for ``breaker_reset_s``; then one trial call is
+  let through (``half_open``) and its outcome closes or reopens the breaker. A server that
+  answers only garbage is as useless as one that does not answer, and each of its answers
+  costs two requests (issue 26: garbage JSON cost one request per step). Other answers
+  (a client error, a valid answer) count as a success.
 - **Concurrency.** At most ``max_concurrency`` HTTP requests in flight per backend.
 - **API key.** Read once from the environment variable ``api_key_env`` and sent as
   ``Authorization: Bearer …`` when not empty; it is never logged nor kept in the settings.
@@ -495,7 +497,8 @@ class _EmbeddingList(msgspec.Struct):
 
 # --- circuit breaker ------------------------------------------------------------------
 
-_BREAKER_FAILURES = frozenset({ErrorCode.TIMEOUT, ErrorCode.BACKEND_UNAVAILABLE})
+_BREAKER_FAILURES = frozenset({ErrorCode.TIMEOUT, ErrorCode.BACKEND_UNAVAILABLE,
+                               ErrorCode.INVALID_ANSWER})
 
 
 class CircuitBreaker:
