@@ -18,7 +18,8 @@ variables (``HSGNAV_VLM_GATEWAY__BACKEND=openai`` beats compose's
 ``${VLM_BACKEND:-offline}``) < ``extra_env`` (what ``hsgnav eval`` sets per run); the
 robot name and the Zenoh endpoints are the launch's own and are not taken from the caller.
 
-Processes stop with SIGTERM and are killed if still alive after the grace period.
+Processes stop with SIGTERM and are killed if still alive after the grace period; on Linux
+each also gets SIGTERM when the launching process dies (:func:`die_with_parent`).
 """
 
 from __future__ import annotations
@@ -169,6 +170,21 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
     return specs, rewriter
 
 
+def die_with_parent() -> None:
+    """In a child before it runs (``preexec_fn``): on Linux, ask for SIGTERM when the
+    launching process dies, however it dies (issue 26: a SIGKILLed ``hsgnav eval`` left
+    the router and five services running). Elsewhere nothing; ``stop`` still ends them."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    pr_set_pdeathsig = 1
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    except (OSError, AttributeError):
+        return
+
+
 WIRING = ("HSGNAV_ROBOT", "HSGNAV_ZENOH__")   # the launch's own: which robot, which router
 
 
@@ -215,7 +231,7 @@ class LocalLauncher:
             log_file = open(self.log_dir / f"{spec.name}.log", "ab")  # noqa: SIM115
             self.processes[spec.name] = subprocess.Popen(
                 spec.argv, env=env, stdout=log_file, stderr=subprocess.STDOUT,
-                cwd=repo_root, start_new_session=True)
+                cwd=repo_root, start_new_session=True, preexec_fn=die_with_parent)
             log_file.close()
             if spec.name == "router" and "7447" in self.rewriter.ports:
                 wait_port(self.rewriter.ports["7447"])

@@ -111,3 +111,43 @@ def test_model_server_profiles_are_optional_and_not_launched_locally(tmp_path):
     assert "Qwen/Qwen3-VL-8B-Instruct" in services["vllm"]["command"]
     with pytest.raises(ValueError, match="third-party container"):
         launch_specs(load_compose(default_compose_path()), ["ollama"], data_dir=tmp_path)
+
+
+def test_a_launched_process_ends_when_its_launcher_is_killed(tmp_path):
+    """issue 26: a SIGKILLed eval left the router and the services running (Linux)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    if not sys.platform.startswith("linux"):
+        pytest.skip("the parent-death signal is Linux's")
+    pid_file = tmp_path / "child.pid"
+    parent = subprocess.Popen([sys.executable, "-c", (
+        "import subprocess, sys, time\n"
+        "from hsgnav.launcher import die_with_parent\n"
+        "child = subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(60)'],\n"
+        "                         start_new_session=True, preexec_fn=die_with_parent)\n"
+        f"open({str(pid_file)!r}, 'w').write(str(child.pid))\n"
+        "time.sleep(60)\n")])
+    deadline = time.monotonic() + 30
+    while not pid_file.exists() or not pid_file.read_text():
+        assert time.monotonic() < deadline, "the child never started"
+        time.sleep(0.05)
+    child = int(pid_file.read_text())
+    parent.send_signal(signal.SIGKILL)
+    parent.wait()
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline:
+        try:
+            os.kill(child, 0)
+        except ProcessLookupError:
+            return
+        try:    # reap it if it became ours (it is not: it was the parent's)
+            os.waitpid(child, os.WNOHANG)
+        except ChildProcessError:
+            pass
+        time.sleep(0.05)
+    os.kill(child, signal.SIGKILL)
+    raise AssertionError("the child outlived its killed launcher")
