@@ -222,7 +222,10 @@ class SimCore:
         if ep.done:
             raise SimFault(ErrorCode.CONFLICT, f"episode '{uid}' is over ({ep.reason})", "step")
         if step != ep.step:
-            raise SimFault(ErrorCode.CONFLICT, f"expected step {ep.step}, got {step}", "step")
+            # the current step is not told: an outsider on the fabric could use it to stop
+            # the episode (issue 26); the planner knows it from the observation
+            raise SimFault(ErrorCode.CONFLICT, f"step {step} is not the episode's current "
+                           "step", "step")
         s = self.settings
         new_pose, collided = apply_action(ep.assets.grid, ep.pose, action.value,
                                           forward_m=s.forward_step_m,

@@ -230,8 +230,8 @@ class SimService(Service[SimConfig]):
             raise SimFault(ErrorCode.CONFLICT, f"episode '{ep.uid}' is over ({ep.reason})",
                            "step")
         if request.step > ep.step:
-            raise SimFault(ErrorCode.CONFLICT, f"expected step {ep.step} or earlier, got "
-                           f"{request.step}", "step")
+            raise SimFault(ErrorCode.CONFLICT, f"step {request.step} has not been observed "
+                           "yet", "step")   # the current step is not told to the caller
         queued = request.step == ep.step
         if not queued:
             self.node.count("sim.realtime.late_actions")
