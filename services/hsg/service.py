@@ -208,6 +208,10 @@ class HsgService(Service[HsgConfig]):
                 self.node.count("hsg.rejected")
                 log.warning("map update %s step %d rejected: %s", update.episode_uid,
                             update.step, exc)
+            except Exception as exc:   # no message may stop the service (issue 26)
+                self.node.count("hsg.failed")
+                log.error("map update %s step %d failed (%s: %s); dropped", update.episode_uid,
+                          update.step, type(exc).__name__, exc)
 
     async def snapshot(self, request: SceneGraphRequest) -> SceneGraph:
         if self.latest is None or (request.episode_uid and

@@ -100,6 +100,10 @@ class MapperService(Service[MapperConfig]):
                 self.node.count("mapper.rejected")
                 log.warning("observation %s step %d rejected: %s", obs.episode_uid, obs.step,
                             exc)
+            except Exception as exc:   # no message may stop the service (issue 26)
+                self.node.count("mapper.failed")
+                log.error("observation %s step %d failed (%s: %s); dropped", obs.episode_uid,
+                          obs.step, type(exc).__name__, exc)
 
     async def _on_observation(self, obs: Observation) -> None:
         if obs.episode_uid != self._episode_uid:
