@@ -112,7 +112,9 @@ def test_hallway_family_is_the_house_of_before_families_byte_for_byte(seed):
     scene = generate_house(seed, "h")
     raw = scene_to_dict(scene)
     assert raw.pop("generator") == {"family": "hallway", "style": "classic",
-                                    "surprise": 0.0}  # the only addition
+                                    "surprise": 0.0}  # the only addition, with ...
+    for obj in raw["objects"]:
+        obj.pop("attributes", None)  # ... the objects' attributes of issue 25
     text = json.dumps(raw, indent=1) + "\n"
     assert hashlib.sha256(text.encode()).hexdigest() == HALLWAY_SHA256[seed]
     assert file_text(generate_house(seed, "h", family="hallway")) == file_text(scene)

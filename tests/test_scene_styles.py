@@ -34,6 +34,8 @@ def _digest(scenes: list[Scene]) -> str:
     for scene in scenes:
         d = scene_to_dict(scene)
         d.pop("generator", None)  # the record of how it was made is not the house
+        for obj in d["objects"]:
+            obj.pop("attributes", None)  # issue 25's addition: every other field as it was
         h.update(json.dumps(d, sort_keys=True).encode())
     return h.hexdigest()
 
@@ -208,7 +210,13 @@ def test_scenes_stats_prints_the_hit_rates_and_the_correlation(tmp_path, capsys)
 
 
 def test_no_service_reads_the_generators_styles_catalogue_or_statistics():
-    forbidden = re.compile(r"hsgnav\.scene\.(generator|catalogue|styles|stats|families)"
-                           r"|from hsgnav\.scene import (generator|catalogue|styles|stats)")
+    """Nor issue 25's attribute draws, colour names, openings, descriptions and TextNav
+    episodes: the planner and the gateway must find a described instance on their own."""
+    modules = ("generator|catalogue|styles|stats|families|object_attributes|attributes"
+               "|colors|openings")
+    forbidden = re.compile(rf"hsgnav\.scene\.({modules})\b"
+                           rf"|from hsgnav\.scene import ({modules})\b"
+                           r"|hsgnav\.episodes\.(describe|relations|textnav|generate)\b"
+                           r"|from hsgnav\.episodes import (describe|relations|textnav|generate)\b")
     for path in (ROOT / "services").rglob("*.py"):
         assert not forbidden.search(path.read_text(encoding="utf-8")), path

@@ -750,6 +750,13 @@ def build_parts(name: str, size_m: Vec3, color: NamedColor, rng: np.random.Gener
     return CATEGORIES[name].build(size_m, color.rgb, rng)
 
 
+def palette_name(name: str, rgb: Rgb) -> str | None:
+    """The name of the first colour of ``name``'s palette whose RGB is exactly ``rgb`` (a
+    generated object's ``color_rgb``), or None when none is."""
+    rgb = tuple(rgb)
+    return next((c.name for c in CATEGORIES[name].palette if c.rgb == rgb), None)
+
+
 # --- placement rules -------------------------------------------------------------------
 
 @dataclass(frozen=True)

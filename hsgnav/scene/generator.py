@@ -47,6 +47,7 @@ from hsgnav.scene.layout import (
     snap,
 )
 from hsgnav.scene.model import Room, Scene, SceneObject, Vec3
+from hsgnav.scene.object_attributes import object_attributes
 
 WALL_HEIGHT_M = 2.5
 ROOM_AREA_M2 = (10.0, 18.0)  # per room, before the house area is clipped
@@ -60,6 +61,7 @@ MAX_FILL = 0.4  # share of a room's floor that furniture may cover
 MAX_FILL_HALLWAY = 0.15
 MIN_FREE_SHARE = 0.25  # share of a room's floor that must stay navigable
 _STYLE_STREAM = 21  # the style's own random stream: seed [house seed, this]
+_ATTRIBUTE_STREAM = 25  # object k's attributes: seed [house seed, this, k]
 
 _SIDE_YAW_RAD = {"N": 0.0, "W": math.pi / 2, "S": math.pi, "E": -math.pi / 2}
 
@@ -522,6 +524,20 @@ def _to_object(item: _Item, object_id: str, room_id: str, rng: np.random.Generat
     )
 
 
+def _with_attributes(objects: tuple[SceneObject, ...], seed: int
+                     ) -> tuple[SceneObject, ...]:
+    """The objects with their ``attributes`` (:func:`object_attributes`), object k drawing
+    from ``default_rng([seed, _ATTRIBUTE_STREAM, k])``: a stream of its own, so every other
+    field of the house is what it was before attributes existed."""
+    out = []
+    for k, obj in enumerate(objects):
+        color = cat.palette_name(obj.category, obj.color_rgb) or ""
+        rng = np.random.default_rng([seed, _ATTRIBUTE_STREAM, k])
+        out.append(replace(obj, attributes=object_attributes(obj.category, obj.size, color,
+                                                             rng)))
+    return tuple(out)
+
+
 def _rooms_doorways(layout: Layout, index: int) -> list[Doorway]:
     return [d for d in layout.doorways if index in d.rooms]
 
@@ -588,7 +604,9 @@ def generate_house(seed: int, house_id: str, size: HouseSize | None = None,
     :func:`family_size`. ``style``: a :data:`styles.STYLES` name or ``mixed`` (drawn per
     house); ``surprise``: the share of movable objects put where the style does not expect
     them. The style's draws come from their own stream, so a hallway house of style
-    ``classic`` without surprise is the house every benchmark before issue 21 used."""
+    ``classic`` without surprise is the house every benchmark before issue 21 used; the
+    objects' attributes from another (:func:`_with_attributes`), which leaves every
+    other field as it was before them."""
     _check_family(family)
     size = size or family_size(family)
     rng = np.random.default_rng(seed)
@@ -603,7 +621,8 @@ def generate_house(seed: int, house_id: str, size: HouseSize | None = None,
     kept, moved = styles.plan_surprises(house_style, types, rules, surprise, srng)
     rooms = tuple(Room(f"r{i}", t, r.polygon())
                   for i, (r, t) in enumerate(zip(layout.rects, types, strict=True)))
-    objects = _furnish_house(layout, types, rules, kept, moved, house_style, rng)
+    objects = _with_attributes(
+        _furnish_house(layout, types, rules, kept, moved, house_style, rng), seed)
     meta = {"family": family, "style": house_style.name, "surprise": surprise}
     return Scene(house_id, WALL_HEIGHT_M, rooms, layout_walls(layout), objects,
                  extra={"generator": meta})

@@ -4,7 +4,8 @@ Metres, z up, right-handed, yaw about +z. ``SceneObject.position`` is the centre
 object's box and ``size`` its full extents in its own frame; an object without parts is
 one box. Walls are vertical slabs from the floor to ``wall_height_m``; doorways are gaps
 between walls. Extra fields in a file are allowed and ignored; a missing or wrong field
-raises :class:`hsgnav.errors.FormatError` naming it.
+raises :class:`hsgnav.errors.FormatError` naming it. ``SceneObject.attributes`` (material,
+size class, shape; optional) follow :mod:`hsgnav.scene.attributes`.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from typing import Any
 
 from hsgnav._validate import as_float, as_list, as_str, as_vec, require
 from hsgnav.errors import FormatError
+from hsgnav.scene.attributes import parse_attributes
 
 SCENE_FORMAT = "hsgnav-scene/1"
 SHAPES = ("box", "cylinder", "sphere")
@@ -57,6 +59,8 @@ class SceneObject:
     color_rgb: Vec3
     parts: tuple[Part, ...] = ()
     description: str | None = None
+    # material / size / shape (hsgnav.scene.attributes); empty: none given. Not hashed.
+    attributes: dict[str, str] = field(default_factory=dict, hash=False)
 
     def effective_parts(self) -> tuple[Part, ...]:
         """The parts to build: the object's own box when it declares none."""
@@ -131,6 +135,9 @@ def _parse_object(raw: Any, path: str, room_ids: set[str]) -> SceneObject:
     description = raw.get("description")
     if description is not None:
         description = as_str(description, f"{path}.description", allow_empty=True)
+    attributes_raw = raw.get("attributes")
+    attributes = ({} if attributes_raw is None
+                  else parse_attributes(attributes_raw, f"{path}.attributes"))
     return SceneObject(
         id=as_str(require(raw, "id", path), f"{path}.id"),
         category=as_str(require(raw, "category", path), f"{path}.category"),
@@ -143,6 +150,7 @@ def _parse_object(raw: Any, path: str, room_ids: set[str]) -> SceneObject:
                          min_value=0.0, max_value=1.0),
         parts=parts,
         description=description,
+        attributes=attributes,
     )
 
 
@@ -229,6 +237,8 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
         }
         if o.description is not None:
             d["description"] = o.description
+        if o.attributes:  # last, so a file without them reads as it did before them
+            d["attributes"] = dict(o.attributes)
         return d
 
     return {
