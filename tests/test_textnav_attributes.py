@@ -25,7 +25,7 @@ from hsgnav.scene.model import parse_scene, scene_to_dict
 from hsgnav.scene.object_attributes import draw_material, shape_of, size_class
 from tests.conftest import DATA
 
-# Computed with the code before attributes existed (5dc80c3's successors, cf3b4ff): the
+# Computed at cf3b4ff, before attributes existed: the
 # first house of each benchmark family, its scene as sorted JSON and its 10 ObjectNav
 # episodes (the main set's seeds and long share) as sorted JSON.
 SCENES_SHA256 = "d6de8cf4e7392e59af01b0fdae219dfe91c3d18bcb501472b7f2c150d2b634a2"
