@@ -2,7 +2,7 @@
 
     hsgnav demo                          houses + episodes; hsg, fbe, oracle over Zenoh
     hsgnav scenes generate|show          seeded houses; a labelled top-down PNG
-    hsgnav episodes generate             ObjectNav episodes with FMM geodesics
+    hsgnav episodes generate             ObjectNav (or --task textnav) episodes, FMM geodesics
     hsgnav eval --episodes F --scenes D  run a set through the services, write tables
     hsgnav run --data D                  the runner alone, against running services
     hsgnav launch [SERVICE ...]          the compose services as local processes
@@ -80,6 +80,8 @@ def cmd_bench_make(args: argparse.Namespace) -> int:
         print(f"{name}: {info['episodes']} episodes in {info['houses']} houses "
               f"({100 * info['share_d0_over_10m']:.0f} % with d0 > 10 m), "
               f"{info['max_steps']} steps: {Path(args.out) / info['file']}")
+        if "distractors" in info:
+            print(f"  {_distractor_line(info['distractors'])}")
     print(f"wrote {Path(args.out) / 'bench.json'}; run each set from {args.out} as it says")
     return 0
 
@@ -118,36 +120,53 @@ def scene_files(scenes_dir: Path) -> list[Path]:
     return files
 
 
+def _distractor_line(shares: dict) -> str:
+    return (f"same-category distractor in {100 * shares['same_category']:.0f} %, "
+            f"in another room in {100 * shares['other_room']:.0f} %, nearer to the start "
+            f"than the goal in {100 * shares['nearer']:.0f} % of the episodes")
+
+
 def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int,
-                          min_d0_m: float | None = None, extend: Path | None = None) -> int:
-    """Episodes for every scene of ``scenes_dir`` into ``out``; returns how many new ones.
-    A scene without a valid start (none at ``min_d0_m`` or more) gets none, and is named
-    on stderr; with no new episode at all nothing is written (ValueError).
+                          min_d0_m: float | None = None, extend: Path | None = None,
+                          task: str = "objectnav") -> int:
+    """Episodes of ``task`` (objectnav, or textnav: :mod:`hsgnav.episodes.textnav`) for
+    every scene of ``scenes_dir`` into ``out``; returns how many new ones. A scene
+    without a valid start (none at ``min_d0_m`` or more) gets none, and is named on
+    stderr; with no new episode at all nothing is written (ValueError).
 
     With ``extend``, ``out`` holds that file's episodes unchanged and first, then the new
     ones, numbered on after each scene's highest ``<scene>_epNNN`` (so the runs of the
     old set resume on the new one with ``hsgnav eval --resume``). A new draw with the same
-    scene, category and start as an old episode is dropped and counted on stderr: the same
-    seed as the old set's draws nothing new, and is refused."""
+    scene, category (textnav: goal) and start as an old episode is dropped and counted on
+    stderr: the same seed as the old set's draws nothing new, and is refused."""
     from hsgnav.episodes.generate import MIN_D0_M, check_min_d0, generate_episodes
-    from hsgnav.episodes.model import load_episodes, save_episodes
+    from hsgnav.episodes.model import TASKS, load_episodes, save_episodes
+    from hsgnav.episodes.textnav import distractor_shares, generate_textnav_episodes
     from hsgnav.scene.model import load_scene
 
+    if task not in TASKS:
+        raise ValueError(f"task: must be one of {'|'.join(TASKS)}, got {task!r}")
+    draw = generate_textnav_episodes if task == "textnav" else generate_episodes
     floor = MIN_D0_M if min_d0_m is None else min_d0_m
     check_min_d0(floor)
     old = load_episodes(extend) if extend is not None else []
     old_ids = {e.episode_id for e in old}
-    seen = {(e.scene_id, e.object_category, tuple(e.start_position)) for e in old}
+
+    def key(e) -> tuple:
+        what = e.goal_object_ids if task == "textnav" else e.object_category
+        return e.scene_id, what, tuple(e.start_position)
+
+    seen = {key(e) for e in old}
     episodes, repeats = [], 0
     for i, path in enumerate(scene_files(scenes_dir)):
         scene = load_scene(path)
-        some = generate_episodes(scene, count=per_scene, seed=seed + i, min_d0_m=floor,
-                                 first_index=_next_index(old, scene.id))
+        some = draw(scene, count=per_scene, seed=seed + i, min_d0_m=floor,
+                    first_index=_next_index(old, scene.id))
         if not some:
             print(f"{scene.id}: no start with d0 >= {floor} m to a reachable target; "
                   "no episodes", file=sys.stderr)
         for e in some:
-            if (e.scene_id, e.object_category, tuple(e.start_position)) in seen:
+            if key(e) in seen:
                 repeats += 1
                 continue
             if e.episode_id in old_ids:
@@ -155,8 +174,9 @@ def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int
                                  "is another one; nothing written")
             episodes.append(e)
     if repeats:
-        print(f"{repeats} drawn episode(s) already in {extend} (same scene, category and "
-              "start) were left out", file=sys.stderr)
+        print(f"{repeats} drawn episode(s) already in {extend} (same scene, "
+              f"{'goal' if task == 'textnav' else 'category'} and start) were left out",
+              file=sys.stderr)
     if not episodes:
         if old and repeats:
             raise ValueError(f"seed {seed} draws only episodes that {extend} already has "
@@ -165,6 +185,8 @@ def generate_episode_file(scenes_dir: Path, out: Path, per_scene: int, seed: int
                          f"d0 >= {floor} m to a reachable target")
     out.parent.mkdir(parents=True, exist_ok=True)
     save_episodes(old + episodes, out)
+    if task == "textnav":
+        print(_distractor_line(distractor_shares(episodes)))
     return len(episodes)
 
 
@@ -180,7 +202,7 @@ def cmd_episodes_generate(args: argparse.Namespace) -> int:
     extend = Path(args.extend) if args.extend else None
     try:
         n = generate_episode_file(Path(args.scenes), Path(args.out), args.per_scene,
-                                  args.seed, args.min_d0_m, extend)
+                                  args.seed, args.min_d0_m, extend, args.task)
     except (ValueError, OSError) as exc:
         print(f"hsgnav episodes generate: {exc}", file=sys.stderr)
         return 2
@@ -489,8 +511,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     eps = sub.add_parser("episodes", help="generate episodes").add_subparsers(
         dest="episodes_command", required=True)
-    egen = eps.add_parser("generate", help="ObjectNav episodes for every scene of a folder")
+    egen = eps.add_parser("generate", help="ObjectNav (or TextNav) episodes for every scene "
+                                           "of a folder")
     egen.add_argument("--scenes", required=True, help="folder of *.scene.json")
+    egen.add_argument("--task", default="objectnav", choices=("objectnav", "textnav"),
+                      help="objectnav (default: every instance of a category is a goal) or "
+                      "textnav (one described instance of a category the house holds at "
+                      "least twice; d0 to it alone)")
     egen.add_argument("--per-scene", type=int, default=10)
     egen.add_argument("--seed", type=int, default=0)
     egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")

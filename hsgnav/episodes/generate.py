@@ -1,4 +1,5 @@
-"""ObjectNav episode generation on a scene (habitat-lab ObjectNav conventions).
+"""ObjectNav episode generation on a scene (habitat-lab ObjectNav conventions); TextNav's
+(:mod:`hsgnav.episodes.textnav`) draws with the same pieces.
 
 For each default target category present in the house, the goals are *all* its
 instances whose view points (``hsgnav.nav.viewpoints``) reach the largest 4-connected
@@ -80,7 +81,7 @@ def category_goals(grid: NavGrid, scene: Scene, categories, component: np.ndarra
     return goals
 
 
-def _start_pools(goals, component: np.ndarray, min_d0_m: float = MIN_D0_M):
+def start_pools(goals, component: np.ndarray, min_d0_m: float = MIN_D0_M):
     """Per goal: flat indices of valid starts (d0 >= ``min_d0_m``), and of long ones
     (d0 > 10 m)."""
     pools = []
@@ -113,18 +114,31 @@ def _nearest_euclidean_m(grid: NavGrid, view_points: np.ndarray, x: float, y: fl
     return float(np.min(np.hypot(xs[0, cols] - x, ys[rows, 0] - y)))
 
 
-def _episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int, yaw_rad: float,
-             index: int) -> Episode:
+def start_xy(grid: NavGrid, flat: int) -> tuple[float, float]:
+    """The world position (rounded to 0.1 mm, as episode files hold it) of a flat cell."""
     row, col = np.unravel_index(flat, grid.shape)
     x, y = (round(v, 4) for v in grid.cell_to_world(int(row), int(col)))
+    return x, y
+
+
+def make_episode(grid: NavGrid, scene: Scene, goal: CategoryGoal, flat: int,
+                 yaw_rad: float, index: int, *, task: str = "objectnav",
+                 instance_text: str | None = None, extra_info: dict | None = None
+                 ) -> Episode:
+    """The episode starting at flat cell ``flat`` with goal ``goal``; ``info`` holds d0
+    (``goal.field_m`` there), the Euclidean distance to the nearest goal view point, the
+    number of view points and the family, then ``extra_info``."""
+    row, col = np.unravel_index(flat, grid.shape)
+    x, y = start_xy(grid, flat)
     euclidean_m = _nearest_euclidean_m(grid, goal.view_points, x, y)
     info = {"geodesic_distance_m": round(float(goal.field_m[row, col]), 4),
             "euclidean_distance_m": round(euclidean_m, 4),
-            "num_view_points": int(goal.view_points.sum()), "family": scene.family}
+            "num_view_points": int(goal.view_points.sum()), "family": scene.family,
+            **(extra_info or {})}
     return Episode(episode_id=f"{scene.id}_ep{index:03d}", scene_id=scene.id,
-                   task="objectnav", start_position=(x, y), start_yaw_rad=yaw_rad,
+                   task=task, start_position=(x, y), start_yaw_rad=yaw_rad,
                    object_category=goal.category, goal_object_ids=goal.object_ids,
-                   info=info)
+                   instance_text=instance_text, info=info)
 
 
 def generate_episodes(scene: Scene, *, count: int, seed: int,
@@ -140,7 +154,7 @@ def generate_episodes(scene: Scene, *, count: int, seed: int,
     grid = grid if grid is not None else build_nav_grid(scene)
     component = largest_component(grid.navigable)
     goals = category_goals(grid, scene, categories, component)
-    pools = _start_pools(goals, component, min_d0_m)
+    pools = start_pools(goals, component, min_d0_m)
     if not any(pool[0].size for pool in pools):
         return []
     has_long = any(pool[1].size for pool in pools)
@@ -152,6 +166,6 @@ def generate_episodes(scene: Scene, *, count: int, seed: int,
         g, flat = _draw(rng, pools, i < n_long, used)
         drawn.append((g, flat, math.pi - float(rng.uniform(0.0, 2 * math.pi))))
     order = rng.permutation(count)
-    return [_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2],
-                     first_index + i)
+    return [make_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2],
+                         first_index + i)
             for i, j in enumerate(order)]
