@@ -164,3 +164,43 @@ def test_registry_keys_are_versioned_and_scoped_by_robot():
     for bad in ("", "a/b", "r*", "@x", "a b"):
         with pytest.raises(ValueError):
             check_chunk(bad, "robot")
+
+
+@pytest.mark.parametrize("mutate, field", [
+    (lambda r: r.update(cell_m=1e-9), "cell_m"),
+    (lambda r: r.update(origin_xy_m=[1e7, 0.0]), "origin_xy_m"),
+    (lambda r: r["pose"].update(x_m=float("nan")), "pose"),
+    (lambda r: r["occupancy"].update(shape=[0, 0]), "occupancy"),
+    (lambda r: r["occupancy"].update(shape=[20_001, 3]), "occupancy"),
+    (lambda r: r["occupancy"].update(dtype="no-such-type"), "dtype"),
+])
+def test_a_map_update_out_of_range_is_refused_before_anything_is_allocated(mutate, field):
+    """issue 26: cell_m 1e-9, a 0 x 0 grid or a pose at 1e7 m killed the services."""
+    raw = unpack(encode(SAMPLES["map_update"]))
+    mutate(raw)
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.MapUpdate)
+    assert info.value.field.startswith(field)
+
+
+def test_a_zlib_bomb_is_refused_before_it_inflates():
+    import zlib
+
+    bomb = m.CompressedArray(dtype="uint8", shape=[10, 10], codec="zlib",
+                             data=zlib.compress(b"\0" * 50_000_000))
+    with pytest.raises(ValueError, match="inflates past the 100 bytes"):
+        bomb.to_numpy()
+    huge = m.CompressedArray(dtype="float64", shape=[100_000, 100_000], codec="zlib",
+                             data=zlib.compress(b"\0"))
+    with pytest.raises(ValueError, match="^shape:"):
+        huge.validate()
+    ok = m.CompressedArray.from_numpy(np.arange(12, dtype=np.uint16).reshape(3, 4))
+    assert ok.to_numpy()[2, 3] == 11
+
+
+def test_an_observation_far_outside_any_house_is_refused():
+    raw = unpack(encode(SAMPLES["observation"]))
+    raw["pose"]["x_m"] = 1e7
+    with pytest.raises(ContractError) as info:
+        decode(msgpack.packb(raw), m.Observation)
+    assert info.value.field == "pose"

@@ -382,7 +382,9 @@ def test_an_episode_uid_that_is_not_a_plain_name_never_becomes_a_path(run, tmp_p
 
 def test_a_map_update_that_breaks_the_builder_is_dropped_and_the_service_goes_on(run,
                                                                                  tmp_path):
-    """issue 26: a 0 x 0 grid raised a TypeError deep in the GVD and killed the service."""
+    """issue 26: a 0 x 0 grid raised a TypeError deep in the GVD and killed the service;
+    now the contract refuses it on arrival (counted as malformed), and whatever else
+    breaks the builder is caught per message (``hsg.failed``)."""
     async def main():
         node = await open_node()
         hsg, _, graphs, pub = await start_hsg(node, tmp_path, describe=False, embed=False)
@@ -392,11 +394,10 @@ def test_a_map_update_that_breaks_the_builder_is_dropped_and_the_service_goes_on
                 occupancy=m.CompressedArray.from_numpy(np.zeros((0, 0), np.uint8)))
             await pub.put(empty)
             for _ in range(100):
-                if hsg.node.counters.get("hsg.failed") or hsg.node.counters.get("hsg.rejected"):
+                if hsg.node.counters.get("mapper.update.malformed"):
                     break
                 await asyncio.sleep(0.05)
-            assert hsg.node.counters.get("hsg.failed", 0) + \
-                hsg.node.counters.get("hsg.rejected", 0) == 1
+            assert hsg.node.counters["mapper.update.malformed"] == 1
             await pub.put(update("e9", 0, OBJECTS, full=True))
             assert (await next_graph(graphs, step=0)).episode_uid == "e9"
         finally:

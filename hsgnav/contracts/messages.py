@@ -203,6 +203,7 @@ class Observation(Message):
         if self.instance_id.dtype != "uint16" or self.instance_id.shape != hw:
             raise ValueError(f"instance_id: expected uint16 {hw}, got "
                              f"{self.instance_id.dtype} {self.instance_id.shape}")
+        _check_pose(self.pose, "pose")   # the mapper grows its grid to the pose (issue 26)
 
 
 class EpisodeStatus(Message):
@@ -307,8 +308,32 @@ class GroundTruthReply(Message):
 # --- mapper --------------------------------------------------------------------------------
 
 
+WORLD_LIMIT_M = 1.0e4        # |x|, |y| of any pose or origin (a house is not 10 km wide)
+MIN_CELL_M, MAX_CELL_M = 0.01, 1.0
+MAX_GRID_CELLS = 20_000       # a side of an occupancy grid (1 km at 5 cm)
+MAX_INFLATED_BYTES = 512 * 2**20
+
+
+def _check_xy(xy, field: str) -> None:
+    import math
+
+    if not all(math.isfinite(v) and abs(v) <= WORLD_LIMIT_M for v in xy):
+        raise ValueError(f"{field}: expected finite coordinates within ±{WORLD_LIMIT_M:g} m, "
+                         f"got {tuple(xy)}")
+
+
+def _check_pose(pose: Pose, field: str) -> None:
+    import math
+
+    _check_xy((pose.x_m, pose.y_m), field)
+    if not math.isfinite(pose.yaw_rad):
+        raise ValueError(f"{field}.yaw_rad: must be finite, got {pose.yaw_rad}")
+
+
 class CompressedArray(Message):
-    """An array compressed with zlib: ``dtype`` + ``shape`` + ``data``."""
+    """An array compressed with zlib: ``dtype`` + ``shape`` + ``data``. It inflates to
+    exactly what ``dtype`` and ``shape`` say, at most :data:`MAX_INFLATED_BYTES`; more is
+    refused before it is inflated (a zlib bomb)."""
 
     dtype: str
     shape: list[int]
@@ -328,15 +353,38 @@ class CompressedArray(Message):
 
         if self.codec != "zlib":
             raise ValueError(f"codec: only 'zlib' is supported, got '{self.codec}'")
+        expected = self.inflated_bytes()
+        inflater = zlib.decompressobj()
         try:
-            raw = zlib.decompress(self.data)
+            raw = inflater.decompress(self.data, expected + 1)
         except zlib.error as exc:
             raise ValueError(f"data: not zlib: {exc}") from None
+        if len(raw) > expected or inflater.unconsumed_tail:
+            raise ValueError(f"data: inflates past the {expected} bytes of dtype "
+                             f"{self.dtype} and shape {self.shape}")
         return NDArray(dtype=self.dtype, shape=self.shape, data=raw).to_numpy()
+
+    def inflated_bytes(self) -> int:
+        """What the data must inflate to; ValueError naming the field for a dtype or shape
+        that is no array's, or one past :data:`MAX_INFLATED_BYTES`."""
+        import numpy as np
+
+        try:
+            itemsize = np.dtype(self.dtype).itemsize
+        except TypeError:
+            raise ValueError(f"dtype: not a dtype: {self.dtype!r}") from None
+        if any((not isinstance(n, int)) or n < 0 for n in self.shape):
+            raise ValueError(f"shape: expected non-negative ints, got {self.shape}")
+        size = itemsize * int(np.prod(self.shape, dtype=np.float64))
+        if size > MAX_INFLATED_BYTES:
+            raise ValueError(f"shape: {self.shape} of {self.dtype} is {size} bytes, more than "
+                             f"{MAX_INFLATED_BYTES}")
+        return size
 
     def validate(self) -> None:
         if self.codec != "zlib":
             raise ValueError(f"codec: only 'zlib' is supported, got '{self.codec}'")
+        self.inflated_bytes()
 
 
 class Frontier(Message):
@@ -400,6 +448,20 @@ class MapUpdate(Message):
     collided: bool = False            # the sim's flag for the action that led to this step
     # what the detector labelled in this step's frame (for the gateway's frame_score)
     frame_detections: list[FrameDetection] = []
+
+    def validate(self) -> None:
+        """Ranges before anything is allocated from them (issue 26: ``cell_m`` 1e-9 or a
+        0 x 0 grid killed hsg)."""
+        _check_pose(self.pose, "pose")
+        if not (MIN_CELL_M <= self.cell_m <= MAX_CELL_M):
+            raise ValueError(f"cell_m: must be in [{MIN_CELL_M}, {MAX_CELL_M}] m, "
+                             f"got {self.cell_m}")
+        _check_xy(self.origin_xy_m, "origin_xy_m")
+        shape = self.occupancy.shape
+        if len(shape) != 2 or not all(1 <= n <= MAX_GRID_CELLS for n in shape):
+            raise ValueError(f"occupancy: expected a 2-D grid of 1 to {MAX_GRID_CELLS} cells "
+                             f"a side, got shape {shape}")
+        self.occupancy.validate()
 
 
 class KeyframeRequest(Message):
