@@ -67,3 +67,29 @@ def test_a_textnav_episode_runs_against_an_openai_compatible_server(tmp_path,
     assert row["metrics"]["success"], row["metrics"]
     assert row["planner"]["instance"].get("verified", 0) >= 1
     assert asked                                   # the parse and the verdict went there
+
+
+@pytest.mark.parametrize("agent", ["fbe", "hsg"])
+def test_the_described_bed_is_found_past_a_nearer_bed_of_another_colour(tmp_path,
+                                                                         monkeypatch, agent):
+    """issue 25's acceptance: two beds in two bedrooms; the text names the farther one by
+    its colour and its neighbour. The agent succeeds only at that one (the sim measures
+    success at the described instance alone): with the check before the stop it rejects
+    the nearer bed and goes on; without it, it stops there."""
+    monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
+    monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "textnav_two_beds.scene.json", scenes)
+    path = DATA / "textnav_two_beds.episodes.json"
+    episodes = load_episodes(path)
+    assert all(e.info["distractor_d0_m"] < e.info["geodesic_distance_m"] for e in episodes)
+    rows = _eval(path, scenes, tmp_path / "out", f"{agent}={agent}",
+                 f"{agent}_nv={agent}:instance.verify=false")
+    verified, unverified = rows[:2], rows[2:]
+    for row in verified:
+        assert row["metrics"]["success"], (row["episode"]["episode_id"], row["metrics"])
+        assert row["planner"]["instance"].get("rejected", 0) >= 1      # the nearer bed
+        assert row["planner"]["instance"].get("verified", 0) >= 1
+    for row in unverified:    # no check: the first bed it reaches, the nearer, wrong one
+        assert not row["metrics"]["success"] and row["metrics"]["end_reason"] == "stop"
