@@ -13,10 +13,16 @@ on, so that nothing is tuned on the episodes it is reported on. Everything is a 
 function of the seeds below, so the same command writes the same bytes on every machine (a
 test runs it twice).
 
-The files: ``scenes/*.scene.json``, ``episodes.json.gz`` (the main set), ``far.json.gz``
-(wings), ``curve/surprise_P/`` (scenes and episodes of each level; neither with --quick),
-and ``bench.json``, which says what each set is, how many
-steps it is run for, and the command that made it.
+The TextNav set (issue 25), ``textnav.json.gz`` in the main set's houses: 5 episodes a
+house whose goal is one described instance of a category the house holds at least twice
+(:mod:`hsgnav.episodes.textnav`), 240 in all, from seeds of their own (``--quick`` and
+``--dev``: 2 a house, ``textnav_quick`` the first of the full set's).
+
+The files: ``scenes/*.scene.json``, ``episodes.json.gz`` (the main set),
+``textnav.json.gz``, ``far.json.gz`` (wings), ``curve/surprise_P/`` (scenes and episodes
+of each level; neither with --quick), and ``bench.json``, which says what each set is
+(its task, and for TextNav its distractor shares), how many steps it is run for, and the
+command that made it.
 """
 
 from __future__ import annotations
@@ -27,6 +33,7 @@ from pathlib import Path
 
 from hsgnav.episodes.generate import generate_episodes
 from hsgnav.episodes.model import Episode, save_episodes
+from hsgnav.episodes.textnav import distractor_shares, generate_textnav_episodes
 from hsgnav.metrics import LONG_EPISODE_D0_M
 from hsgnav.scene import styles
 from hsgnav.scene.generator import generate_houses
@@ -51,6 +58,11 @@ DEV_SCENE_SEED = 2900  # the tuning set (--dev): family k from DEV_SCENE_SEED + 
 DEV_EPISODE_SEED = 9200  # ... house i of family k: DEV_EPISODE_SEED + 1000 k + i
 QUICK_HOUSES = 3  # per family (--quick and --dev)
 QUICK_PER_HOUSE = 5
+TEXTNAV_SEED = 2500  # TextNav, house i of family k: TEXTNAV_SEED + 1000 k + i
+DEV_TEXTNAV_SEED = 9500  # ... of the tuning set's houses
+TEXTNAV_PER_HOUSE = 5
+QUICK_TEXTNAV_PER_HOUSE = 2  # --quick (the first of each house's) and --dev
+TEXTNAV_FILE = "textnav.json.gz"
 DETECTOR = "realistic"
 
 
@@ -60,12 +72,17 @@ class BenchSet:
     file: str
     max_steps: int
     episodes: tuple[Episode, ...]
+    task: str = "objectnav"
 
     def describe(self) -> dict:
         long = sum(e.info["geodesic_distance_m"] > LONG_EPISODE_D0_M for e in self.episodes)
-        return {"file": self.file, "max_steps": self.max_steps, "episodes": len(self.episodes),
-                "houses": len({e.scene_id for e in self.episodes}),
-                "share_d0_over_10m": round(long / max(len(self.episodes), 1), 3)}
+        out = {"file": self.file, "task": self.task, "max_steps": self.max_steps,
+               "episodes": len(self.episodes),
+               "houses": len({e.scene_id for e in self.episodes}),
+               "share_d0_over_10m": round(long / max(len(self.episodes), 1), 3)}
+        if self.task == "textnav":
+            out["distractors"] = distractor_shares(self.episodes)
+        return out
 
 
 def bench_houses(quick: bool, dev: bool = False) -> list[Scene]:
@@ -99,6 +116,21 @@ def main_set(scenes: list[Scene], quick: bool, dev: bool = False) -> BenchSet:
         episodes += some[:QUICK_PER_HOUSE] if quick or dev else some
     name = "dev" if dev else "quick" if quick else "main"
     return BenchSet(name, "episodes.json.gz", MAX_STEPS, tuple(episodes))
+
+
+def textnav_set(scenes: list[Scene], quick: bool, dev: bool = False) -> BenchSet:
+    """TextNav (:mod:`hsgnav.episodes.textnav`) in the main set's houses and order:
+    TEXTNAV_PER_HOUSE a house (the first QUICK_TEXTNAV_PER_HOUSE with ``quick`` or
+    ``dev``), from seeds of their own, so that no ObjectNav file moves."""
+    episodes: list[Episode] = []
+    for scene in sorted(scenes, key=lambda s: _index(s)[::-1]):
+        k, i = _index(scene)
+        seed = (DEV_TEXTNAV_SEED if dev else TEXTNAV_SEED) + 1000 * k + i
+        some = generate_textnav_episodes(scene, count=TEXTNAV_PER_HOUSE, seed=seed,
+                                         long_fraction_min=LONG_FRACTION)
+        episodes += some[:QUICK_TEXTNAV_PER_HOUSE] if quick or dev else some
+    name = "textnav" + ("_dev" if dev else "_quick" if quick else "")
+    return BenchSet(name, TEXTNAV_FILE, MAX_STEPS, tuple(episodes), task="textnav")
 
 
 def far_set(scenes: list[Scene]) -> BenchSet:
@@ -142,7 +174,7 @@ def make_bench(out: Path, quick: bool = False, dev: bool = False) -> dict:
     if quick and dev:
         raise ValueError("quick and dev: one or the other")
     scenes = bench_houses(quick, dev)
-    made = [(main_set(scenes, quick, dev), scenes)]
+    made = [(main_set(scenes, quick, dev), scenes), (textnav_set(scenes, quick, dev), [])]
     if not quick and not dev:
         made += [(far_set(scenes), [])] + curve_sets(out)  # far: the main set's houses
     for bench_set, set_scenes in made:
@@ -153,8 +185,9 @@ def make_bench(out: Path, quick: bool = False, dev: bool = False) -> dict:
         "made_by": "hsgnav bench make" + (" --quick" if quick else " --dev" if dev else ""),
         "families": {f: sum(s.family == f for s in scenes) for f in FAMILY_HOUSES},
         "contents": {"style": styles.MIXED, "surprise": styles.SURPRISE_DEFAULT},
-        "seeds": ({"scenes": DEV_SCENE_SEED, "episodes": DEV_EPISODE_SEED} if dev else
-                  {"scenes": SCENE_SEED, "episodes": EPISODE_SEED}),
+        "seeds": ({"scenes": DEV_SCENE_SEED, "episodes": DEV_EPISODE_SEED,
+                   "textnav": DEV_TEXTNAV_SEED} if dev else
+                  {"scenes": SCENE_SEED, "episodes": EPISODE_SEED, "textnav": TEXTNAV_SEED}),
         "detector": DETECTOR,
         "sets": {s.name: s.describe() for s in sets},
         "curve": {"family": CURVE_FAMILY, "houses": CURVE_HOUSES,

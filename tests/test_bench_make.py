@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import hashlib
 import json
 
 import pytest
 
 from hsgnav import bench, cli
 from hsgnav.episodes.model import load_episodes
-from hsgnav.scene.model import load_scene
+from hsgnav.scene.model import load_scene, save_scene
+
+# sha256 of the quick set's episodes.json.gz and of its scene files with the objects'
+# attributes taken out, as the code wrote them before TextNav and attributes (cf3b4ff):
+# issue 25 adds files and fields, and moves no ObjectNav episode.
+QUICK_EPISODES_SHA256 = "aeb76546dae4dea409889e781f414b0ac59ded50f947a1477db76268a43dd377"
+QUICK_SCENES_SHA256 = "6943da47d9b34e05a546c0e964212afc889bc6af49f9cf4aa40efa97671ee4d0"
 
 
 def _files(root):
@@ -16,6 +23,31 @@ def _files(root):
             for p in sorted(root.rglob("*")) if p.is_file()}
 
 
+def _scenes_without_attributes_sha256(scenes_dir) -> str:
+    h = hashlib.sha256()
+    for path in sorted(scenes_dir.glob("*.scene.json")):
+        raw = json.loads(path.read_text())
+        for obj in raw["objects"]:
+            obj.pop("attributes", None)
+        h.update((json.dumps(raw, indent=1) + "\n").encode())
+    return h.hexdigest()
+
+
+def _check_textnav(episodes, scenes_dir, per_house: int) -> None:
+    houses = {e.scene_id for e in episodes}
+    assert len(episodes) == per_house * len(houses)
+    scenes = {h: load_scene(scenes_dir / f"{h}.scene.json") for h in houses}
+    for e in episodes:
+        (goal,) = e.goal_object_ids
+        assert e.task == "textnav" and e.instance_text.startswith("the ")
+        same = [o for o in scenes[e.scene_id].objects if o.category == e.object_category]
+        assert len(same) >= 2 and goal in {o.id for o in same}
+    same_category = sum(e.info["distractors"] > 0 for e in episodes) / len(episodes)
+    other_room = sum(e.info["distractors_other_room"] > 0 for e in episodes) / len(episodes)
+    assert same_category >= 0.7 and other_room >= 0.3
+
+
+@pytest.mark.timeout(300)   # built twice, with its TextNav set (issue 25)
 def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, capsys):
     a, b = tmp_path / "a", tmp_path / "b"
     assert cli.main(["bench", "make", "--quick", "--out", str(a)]) == 0
@@ -36,9 +68,16 @@ def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, 
     assert {scenes[f"{h}.scene.json"].family for h in first_houses} == families  # any prefix
     long = sum(e.info["geodesic_distance_m"] > 10.0 for e in episodes)
     assert long / len(episodes) >= 0.4
+    assert hashlib.sha256((a / "episodes.json.gz").read_bytes()).hexdigest() == \
+        QUICK_EPISODES_SHA256
+    assert _scenes_without_attributes_sha256(a / "scenes") == QUICK_SCENES_SHA256
+    textnav = manifest["sets"]["textnav_quick"]
+    assert textnav["task"] == "textnav" and textnav["file"] == bench.TEXTNAV_FILE
+    _check_textnav(load_episodes(a / bench.TEXTNAV_FILE), a / "scenes",
+                   bench.QUICK_TEXTNAV_PER_HOUSE)
 
 
-@pytest.mark.timeout(300)   # three sets built: 116 s with three evaluations beside it
+@pytest.mark.timeout(450)   # three sets built, each with its TextNav set: 213 s beside others
 def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
     """``--dev``, the set to tune on: the quick set's shape, its own houses and seeds, the
     same bytes twice."""
@@ -55,3 +94,17 @@ def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
     quick_layouts = {p.read_bytes().split(b'"objects"')[0] for p in (q / "scenes").iterdir()}
     assert not dev_layouts & quick_layouts
     assert json.loads((a / "bench.json").read_text())["made_by"] == "hsgnav bench make --dev"
+
+
+@pytest.mark.timeout(600)   # the 48 houses and their TextNav episodes: 150 s beside others
+def test_the_textnav_set_has_at_least_200_episodes_in_the_benchmarks_houses(tmp_path):
+    """Issue 25: 5 TextNav episodes in every one of the 48 houses, a same-category
+    distractor in every one (>= 70 % asked), one in another room in >= 30 %."""
+    scenes = bench.bench_houses(quick=False)
+    textnav = bench.textnav_set(scenes, quick=False)
+    assert textnav.name == "textnav" and len(textnav.episodes) >= 200
+    for scene in scenes:
+        save_scene(scene, tmp_path / f"{scene.id}.scene.json")
+    _check_textnav(list(textnav.episodes), tmp_path, bench.TEXTNAV_PER_HOUSE)
+    shares = textnav.describe()["distractors"]
+    assert shares["same_category"] >= 0.7 and shares["other_room"] >= 0.3
