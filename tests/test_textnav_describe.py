@@ -84,21 +84,24 @@ def texts(scene: Scene) -> dict[str, str | None]:
     return {o.id: found[o.id].text if o.id in found else None for o in scene.objects}
 
 
-def test_the_shortest_unique_description_can_need_four_clauses():
+def test_a_description_says_what_the_object_looks_like_and_where_it_is():
+    """The shortest unique description that has both (it can need four clauses), else
+    the shortest that says where, else the shortest."""
     said = texts(office_house())
     assert said["a0"] == "the small blue armchair next to the bookshelf in the office"
     assert said["a4"] is None   # all it has, a0 has too: no description, never a goal
-    assert said["a2"] == "the large armchair" and said["a3"] == "the red armchair"
+    assert said["a2"] == "the large armchair next to the bookshelf"
+    assert said["a3"] == "the red armchair next to the bookshelf"
 
 
 def test_relations_read_from_the_geometry():
     said = texts(bedroom_house())
-    assert said["l1"] == "the lamp on the nightstand"
-    assert said["d1"] == "the dresser under a picture"   # two pictures in the room: "a"
-    assert said["p1"] == "the picture above a dresser"
-    assert said["c1"] == "the chair to the left of the bed as seen from the door"
-    assert said["k1"] == "the plant by the door"
-    assert said["l2"] == "the lamp in the hallway"
+    assert said["l1"] == "the beige lamp on the nightstand"
+    assert said["d1"] == "the light brown dresser under a picture"   # two pictures: "a"
+    assert said["p1"] == "the red picture above a dresser"
+    assert said["c1"] == "the green chair to the left of the bed as seen from the door"
+    assert said["k1"] == "the green plant by the door"
+    assert said["l2"] == "the beige lamp in the hallway"
     strict = scene_facts(bedroom_house(), STRICT)
     assert ("right_of", "bed") in strict["c2"].relations
     assert ("next_to", "nightstand") not in strict["l1"].relations   # on it, not beside

@@ -61,7 +61,8 @@ def test_two_beds_episodes_have_one_described_goal_and_its_own_d0():
     scene = load_scene(TWO_BEDS)
     episodes = generate_textnav_episodes(scene, count=8, seed=4)
     assert len(episodes) == 8 and {e.goal_object_ids for e in episodes} <= {("o0",), ("o3",)}
-    assert {e.instance_text for e in episodes} <= {"the white bed", "the blue bed"}
+    assert {e.instance_text for e in episodes} <= {"the white bed next to the dresser",
+                                                   "the blue bed next to the wardrobe"}
     _check(scene, episodes)
     assert generate_textnav_episodes(scene, count=8, seed=4) == episodes
     assert generate_textnav_episodes(scene, count=8, seed=5) != episodes

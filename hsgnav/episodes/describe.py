@@ -8,7 +8,11 @@ satisfies every clause loosely (objects of other categories never match: the cat
 named). Candidates are tried shortest first, at most :data:`MAX_CLAUSES` clauses; among
 equally short ones in the order colour, size, material, shape, relation (on, next to,
 above, under, left of, right of; nearest reference first), room, door. The first unique
-one is kept; an object without one gets no description (and is never a TextNav goal).
+one that says both what the object looks like (colour, size, material, shape) and where
+it is (a relation, the room or the door), as a person sending someone to an object would,
+is kept; failing that the first that says where it is; failing that the first unique one
+(:func:`_preference`). An object without any unique one gets no description (and is never
+a TextNav goal).
 Sizes are said only when small or large; left/right never goes with "by the door" (the
 door is already the viewpoint).
 
@@ -30,6 +34,8 @@ from hsgnav.episodes.relations import LOOSE, RELATIONS, STRICT, Facts, scene_fac
 from hsgnav.scene.model import Scene
 
 MAX_CLAUSES = 4
+PLACE_KINDS = frozenset({*RELATIONS, "room", "door"})   # clauses that say where it is
+LOOK_KINDS = frozenset({"color", "size", "material", "shape"})   # ... and what it looks like
 SAID_SIZES = ("small", "large")
 
 NOUNS = {"tv_monitor": "tv", "counter": "kitchen counter"}
@@ -167,12 +173,25 @@ def describe_scene(scene: Scene) -> dict[str, Description]:
     out = {}
     for obj in scene.objects:
         others = [loose[i] for i in same[obj.category] if i != obj.id]
+        best: tuple[int, tuple[Clause, ...]] | None = None   # (preference, clauses)
         for clauses in _candidates(_options(strict[obj.id])):
-            if not any(satisfies(f, obj.category, clauses) for f in others):
-                out[obj.id] = Description(obj.id, obj.category, clauses,
-                                          phrase(scene, obj.id, clauses))
-                break
+            rank = _preference(clauses)
+            if (best is None or rank < best[0]) and \
+                    not any(satisfies(f, obj.category, clauses) for f in others):
+                best = (rank, clauses)
+                if rank == 0:
+                    break
+        if best is not None:
+            out[obj.id] = Description(obj.id, obj.category, best[1],
+                                      phrase(scene, obj.id, best[1]))
     return out
+
+
+def _preference(clauses: tuple[Clause, ...]) -> int:
+    """0: says what the object looks like and where it is; 1: where only; 2: neither."""
+    place = any(c.kind in PLACE_KINDS for c in clauses)
+    looks = any(c.kind in LOOK_KINDS for c in clauses)
+    return 0 if place and looks else 1 if place else 2
 
 
 def matches(loose: dict[str, Facts], description: Description) -> list[str]:
