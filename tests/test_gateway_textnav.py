@@ -474,3 +474,11 @@ def test_a_second_identical_parse_goal_is_a_cache_hit(run, tmp_path):
             await service.stop()
             await node.close()
     run(main())
+
+
+def test_the_viewpoint_of_left_and_right_is_no_relation_to_a_door(words):
+    goal = parse_goal(words, "the white toilet to the right of the bookshelf as seen from "
+                      "the door")
+    assert goal.category == "toilet" and goal.attributes == {"color": "white"}
+    assert [(r.kind, r.category) for r in goal.relations] == [("right_of", "bookshelf")]
+    assert goal.text.endswith("as seen from the door")

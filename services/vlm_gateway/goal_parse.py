@@ -28,6 +28,9 @@ plurals folded, so "couch" is ``sofa``, "tv" is ``tv_monitor`` and "coffee table
   a room away) is no goal relation and is dropped. A ``near`` of a door or doorway, or of
   the room word "entrance" or "entry" alone ("beside the entrance"), is ``beside_door``.
   A relation phrase followed by no known object ("under the skylight") is dropped.
+- **Viewpoint.** "as seen from the door" (or "viewed / looking from the doorway /
+  entrance") says where left and right are judged from, not a relation to a door: it is
+  left out before anything is read.
 - **Room.** The first room phrase after "in" / "inside" / "within" or not governed by a
   relation at all ("the bedroom lamp"), as the knowledge's room type ("study" →
   ``office``); a room after another relation ("near the kitchen") is no room hint.
@@ -38,6 +41,8 @@ Duplicate relations are kept once. Pure functions; no randomness.
 """
 
 from __future__ import annotations
+
+import re
 
 from hsgnav.contracts.messages import ErrorCode, Goal, GoalRelation
 from services.vlm_gateway.errors import GatewayError
@@ -54,15 +59,18 @@ ROOM_RELATION = "inside"                # "in the study"
 DOOR_OBJECTS = frozenset({"door"})      # "by the door", "near the doorway"
 DOOR_ROOM_WORDS = frozenset({("entrance",), ("entry",)})   # "beside the entrance"
 CONJUNCTIONS = frozenset({"and", "or", "but", "while", "whereas"})
+VIEWPOINT = re.compile(r"\b(?:as\s+)?(?:seen|viewed|looking)\s+from\s+(?:the\s+)?"
+                       r"(?:door(?:way)?|entrance|entry)\b", re.IGNORECASE)
 
 
 def parse_goal(words: GoalWords, text: str, category: str = "") -> Goal:
     """The :class:`Goal` an instance text states (module docstring); ``category`` (the
     episode's, when the caller knows it) is kept as the goal's category."""
     kn = words.knowledge
-    raw = tokens(text)
+    said = VIEWPOINT.sub(" ", text)
+    raw = tokens(said)
     found = _attribute_words(words, raw)
-    mentions = _without_hidden(kn.parse(text).mentions, found)
+    mentions = _without_hidden(kn.parse(said).mentions, found)
     found = [a for a in found if not any(_overlap(a.start, a.end, m) for m in mentions)]
     structural = [m for m in mentions if m.kind != "color"]
     head = _head(kn, structural, category.strip())

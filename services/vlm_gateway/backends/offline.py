@@ -99,6 +99,10 @@ _COLOR_WEIGHT = 0.5
 _WORD_WEIGHT = 0.5
 
 
+# Raise when a rule of this backend changes its answers for the same knowledge file (the
+# cache key holds it): 2 = parse_goal leaves out "as seen from the door" (session 19).
+RULES_VERSION = 2
+
 def _check_deadline(deadline: float, procedure: str) -> None:
     if time.monotonic() >= deadline:
         raise GatewayError(ErrorCode.TIMEOUT, f"{procedure}: deadline passed before answering")
@@ -183,8 +187,9 @@ class OfflineBackend:
         self._concepts = self._concept_vectors()
 
     def fingerprint(self) -> str:
-        """The knowledge file's content digest (answers change with the file)."""
-        return self.knowledge.digest
+        """The knowledge file's content digest and the rules' version: answers change with
+        either, and a cache must not give an answer of other rules."""
+        return f"{self.knowledge.digest}:rules-{RULES_VERSION}"
 
     def state(self) -> str:
         return "closed"
