@@ -103,6 +103,7 @@ _WORD_WEIGHT = 0.5
 # cache key holds it): 2 = parse_goal leaves out "as seen from the door" (session 19).
 RULES_VERSION = 2
 
+
 def _check_deadline(deadline: float, procedure: str) -> None:
     if time.monotonic() >= deadline:
         raise GatewayError(ErrorCode.TIMEOUT, f"{procedure}: deadline passed before answering")
