@@ -315,6 +315,15 @@ def test_verify_a_near_relation_satisfied_or_not(backend):
     coloured = verify(backend, Goal(category="armchair", attributes={"color": "blue"},
                                     relations=[near("bookshelf")]), ARMCHAIR, neighbours=[LAMP])
     assert coloured.match                               # a confirmed clause outweighs it
+    # ... unless the agent looks at the candidate from up close and no bookshelf is mapped
+    close = verify(backend, Goal(category="armchair", attributes={"color": "blue"},
+                                 relations=[near("bookshelf")]), ARMCHAIR, neighbours=[LAMP],
+                   viewpoint=(3.0, 1.0))
+    assert not close.match and "(absent)" in close.reason
+    afar = verify(backend, Goal(category="armchair", attributes={"color": "blue"},
+                                relations=[near("bookshelf")]), ARMCHAIR, neighbours=[LAMP],
+                  viewpoint=(6.0, 1.0))
+    assert afar.match and "(missing)" in afar.reason
 
 
 def test_unobservable_clauses_neither_confirm_nor_reject(backend):

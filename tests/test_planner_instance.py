@@ -63,6 +63,7 @@ def test_the_rule_keeps_the_best_matching_instance_and_never_a_rejected_one():
 def test_a_rejected_instance_is_judged_again_once_more_is_mapped_around_it():
     rule = InstanceGoal()
     rule.reset(Task("armchair", instance_text=GOAL.text))
+    rule.goal = GOAL
     chair = obj(1, "armchair", 1.0, 0.0, "blue")
     lamp = obj(2, "lamp", 1.5, 0.0)
     state = _state(chair, lamp)
@@ -74,6 +75,9 @@ def test_a_rejected_instance_is_judged_again_once_more_is_mapped_around_it():
     shelf = obj(4, "bookshelf", 1.0, 1.0)                     # the related object, mapped
     assert rule.targets(_state(chair, lamp, shelf), [chair]) == [chair]
     assert rule.counts["reopened"] == 1 and not rule.may_stop(chair)   # asked again
+    red = obj(5, "armchair", 1.0, 0.0, "red")        # its colour contradicts the goal's
+    rule.set_verdict(red.id, False, rule.around(red, [red, lamp]))
+    assert rule.targets(_state(red, lamp, shelf), [red]) == []          # never again
 
 
 def test_a_stop_waits_for_the_verdict_and_no_verify_stops_at_once():

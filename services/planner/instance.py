@@ -6,7 +6,8 @@ gateway's parse of the text; until it lands, or if it fails, the bare category).
 instances the follower's label rule accepts, :class:`InstanceGoal` keeps one at a time,
 the best by :func:`match`, never one the gateway has rejected (while nothing new is mapped
 around it: a verdict on a candidate whose related object had not been seen yet is asked
-again once more of its surroundings is mapped); the follower approaches it,
+again once more of its surroundings is mapped, unless its map record contradicts the goal,
+e.g. its colour); the follower approaches it,
 and at the stop it asks :meth:`InstanceGoal.may_stop`: with ``verify`` on, only an instance
 the gateway's ``verify`` accepted may be stopped at (the paper's VLM check), and until the
 verdict lands the follower holds where it is (``Decision(..., "verify")``). ``verify`` off
@@ -125,7 +126,8 @@ class InstanceGoal:
         others = list(state.objects.values())
         for o in candidates:
             if self.verdicts.get(o.id) is False and \
-                    not self.around(o, others) <= self.judged_with.get(o.id, frozenset()):
+                    not self.around(o, others) <= self.judged_with.get(o.id, frozenset()) \
+                    and match(self.goal, o, others, self.s.near_m)[1] == 0:
                 del self.verdicts[o.id]        # more is mapped around it: judge it again
                 self.counts["reopened"] += 1
         open_ = [o for o in candidates if self.verdicts.get(o.id) is not False]

@@ -17,6 +17,7 @@ o₀ = p₀ / (1 − p₀), with p₀ = :data:`BASE_SAME` (the category itself) 
 | suggested | 2 | consistent, but weakly (a box's shape; a room guessed from its objects) |
 | neutral | 1 | unobservable offline: not measured, no typical size, material, a doorway |
 | missing | 0.5 | the related object is not among the mapped neighbours (it may be undetected) |
+| absent | 0.15 | missing, the agent within 2 m of the candidate (it would be in view) |
 | elsewhere | 0.35 | mapped, but not in the relation (too far, on the other side) |
 | other room | 0.3 | the room description names other room types only |
 | unlikely room | 0.6 | the description's objects make the goal's room unlikely (posterior ≤ 0.05) |
@@ -85,7 +86,8 @@ BASE_KIND = 0.6
 WRONG_CATEGORY_CONFIDENCE = 0.9
 REJECT_CONFIDENCE = 0.85
 FACTORS = {"confirmed": 3.0, "suggested": 2.0, "neutral": 1.0, "missing": 0.5,
-           "elsewhere": 0.35, "other room": 0.3, "unlikely room": 0.6}
+           "absent": 0.15, "elsewhere": 0.35, "other room": 0.3, "unlikely room": 0.6}
+CLOSE_VIEW_M = 2.0              # a relation's object unmapped from this close: absent
 THIN_M = 0.15
 SMALLER = (0.85, 1.25)          # (confirmed at or below, contradicted at or above)
 LARGER = (1.15, 0.7)            # (confirmed at or above, contradicted at or below)
@@ -129,7 +131,9 @@ def verify_observed(words: GoalWords, request: VerifyRequest) -> Verdict:
                        f"the candidate is {kn.display(seen)}, not {kn.display(want)}")
     clauses = [_attribute(words, key, value, want, cand, request.description)
                for key, value in goal.attributes.items()]
-    clauses += [_relation(words, rel, cand, request) for rel in goal.relations]
+    close = _close(cand, request.viewpoint_xy_m)
+    clauses += [_absent_if_close(_relation(words, rel, cand, request), close)
+                for rel in goal.relations]
     if goal.room:
         clauses.append(_room(kn, goal.room, request.room))
     against = [c for c in clauses if c.outcome == "contradicted"]
@@ -140,6 +144,21 @@ def verify_observed(words: GoalWords, request: VerifyRequest) -> Verdict:
     notes = [head, *(f"{c.note} ({c.outcome})" for c in clauses)]
     match = p >= 0.5
     return Verdict(match, round(p if match else 1.0 - p, 3), "; ".join(notes) + f" -> {p:.2f}")
+
+
+def _close(cand: ObjectBrief, viewpoint: tuple[float, float] | None) -> bool:
+    """Whether the agent looks at the candidate from within :data:`CLOSE_VIEW_M`."""
+    return (viewpoint is not None and cand.centroid_xy_m is not None
+            and math.dist(viewpoint, cand.centroid_xy_m) <= CLOSE_VIEW_M)
+
+
+def _absent_if_close(clause: Clause, close: bool) -> Clause:
+    """A related object not mapped while the agent stands at the candidate is ``absent``:
+    it would be in view (dev set, session 19: "the dark green plant next to the lamp" was
+    accepted at the first green plant, with no lamp near it)."""
+    if close and clause.outcome == "missing":
+        return Clause("absent", clause.note + f", seen from within {CLOSE_VIEW_M:g} m")
+    return clause
 
 
 def _object(kn: Knowledge, label: str) -> str:

@@ -100,8 +100,9 @@ _WORD_WEIGHT = 0.5
 
 
 # Raise when a rule of this backend changes its answers for the same knowledge file (the
-# cache key holds it): 2 = parse_goal leaves out "as seen from the door" (session 19).
-RULES_VERSION = 2
+# cache key holds it): 2 = parse_goal leaves out "as seen from the door", 3 = verify's
+# "absent" relation (both session 19).
+RULES_VERSION = 3
 
 
 def _check_deadline(deadline: float, procedure: str) -> None:
