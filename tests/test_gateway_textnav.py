@@ -491,3 +491,23 @@ def test_the_viewpoint_of_left_and_right_is_no_relation_to_a_door(words):
     assert goal.category == "toilet" and goal.attributes == {"color": "white"}
     assert [(r.kind, r.category) for r in goal.relations] == [("right_of", "bookshelf")]
     assert goal.text.endswith("as seen from the door")
+
+
+def test_a_shade_is_kept_and_checked_against_the_measured_lightness(words, backend):
+    goal = parse_goal(words, "the dark green plant next to the lamp")
+    assert goal.attributes == {"color": "dark green"}
+    assert parse_goal(words, "the pale blue bed").attributes == {"color": "light blue"}
+    from services.vlm_gateway.backends.observed import lightness
+    assert lightness((1.0, 1.0, 1.0)) == pytest.approx(100.0, abs=0.01)
+    assert lightness((0.0, 0.0, 0.0)) == pytest.approx(0.0, abs=0.01)
+    plant = Goal(category="plant", attributes={"color": "light green"})
+    pale = ObjectBrief(label="plant", color_name="green", color_rgb=(0.6, 0.85, 0.6))
+    deep = ObjectBrief(label="plant", color_name="green", color_rgb=(0.1, 0.3, 0.1))
+    unmeasured = ObjectBrief(label="plant", color_name="green")
+    assert verify(backend, plant, pale).match and "(confirmed)" in verify(
+        backend, plant, pale).reason
+    dark = verify(backend, plant, deep)
+    assert not dark.match and "L* " in dark.reason                # green, but dark
+    assert verify(backend, plant, unmeasured).match                # hue only: suggested
+    red = ObjectBrief(label="plant", color_name="red", color_rgb=(0.9, 0.6, 0.6))
+    assert not verify(backend, plant, red).match                   # the hue decides first

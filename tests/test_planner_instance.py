@@ -38,6 +38,8 @@ def test_match_counts_the_colour_and_near_clauses_the_map_can_show():
     assert match(GOAL, obj(4, "armchair", 6.0, 2.0), [], near_m=1.5) == (0, 0)  # no colour
     grey = m.Goal(category="sofa", attributes={"color": "gray"})
     assert match(grey, obj(5, "sofa", 0, 0, "grey"), [], 1.5) == (1, 0)
+    shaded = m.Goal(category="sofa", attributes={"color": "light grey"})   # the shade is
+    assert match(shaded, obj(6, "sofa", 0, 0, "gray"), [], 1.5) == (1, 0)  # verify's
 
 
 def test_the_rule_keeps_the_best_matching_instance_and_never_a_rejected_one():

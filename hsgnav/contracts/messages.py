@@ -505,6 +505,7 @@ class ObjectBrief(Message):
     # None: not measured
     size_xyz_m: tuple[float, float, float] | None = None
     base_z_m: float | None = None
+    color_rgb: tuple[float, float, float] | None = None   # its measured colour, 0..1
 
 
 # --- TextInstanceNav (issue 25) ----------------------------------------------------------
@@ -532,7 +533,8 @@ class GoalRelation(Message):
 
 class Goal(Message):
     """What an instance text asks for, parsed: the category, its attributes (keys of
-    :data:`GOAL_ATTRIBUTES`: "color": "blue", "size": "small"), its relations to other
+    :data:`GOAL_ATTRIBUTES`: "color": "blue" or, with a shade, "light green"; "size":
+    "small"), its relations to other
     objects, and the room it is said to be in ("" when the text names none)."""
 
     category: str

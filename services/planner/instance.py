@@ -38,6 +38,7 @@ import msgspec
 from hsgnav.contracts.messages import Goal, ObjectBrief, ObjectInstance
 
 SAME_COLOUR = {"gray": "grey"}     # spellings of one colour name
+SHADES = ("light", "pale", "dark", "deep")   # said before a colour; the mapper names none
 
 
 class InstanceSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
@@ -56,7 +57,9 @@ class InstanceSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown
 
 
 def _colour(name: str) -> str:
-    name = name.strip().lower()
+    """The colour a name says, without its shade ("light green" is green)."""
+    words = [w for w in name.strip().lower().split() if w not in SHADES]
+    name = " ".join(words)
     return SAME_COLOUR.get(name, name)
 
 
@@ -82,14 +85,15 @@ def match(goal: Goal, obj: ObjectInstance, others: list[ObjectInstance],
 
 
 def brief(obj: ObjectInstance) -> ObjectBrief:
-    """An instance as the gateway's ``verify`` is told of it: label, colour, centroid,
-    extent and base height (from its bounding box)."""
+    """An instance as the gateway's ``verify`` is told of it: label, colour (name and
+    measured RGB), centroid, extent and base height (from its bounding box)."""
     lo, hi = obj.bbox_min_xyz_m, obj.bbox_max_xyz_m
     return ObjectBrief(label=obj.label, color_name=obj.color_name,
                        confidence=obj.label_confidence,
                        centroid_xy_m=(obj.centroid_xyz_m[0], obj.centroid_xyz_m[1]),
                        size_xyz_m=(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]),
-                       base_z_m=lo[2])
+                       base_z_m=lo[2],
+                       color_rgb=tuple(float(c) for c in obj.color_rgb))
 
 
 @dataclass

@@ -15,10 +15,12 @@ plurals folded, so "couch" is ``sofa``, "tv" is ``tv_monitor`` and "coffee table
 - **Attributes.** Words right before the head, back to the previous object, room or
   relation phrase ("the small blue armchair"), and after it up to the next such phrase or
   a conjunction ("the armchair that is blue"); the words before win. ``color`` is a
-  knowledge colour (canonical: "grey" → "gray"), ``size`` / ``material`` / ``shape`` the
-  canonical values of :mod:`.goal_words`. The first word of each attribute counts. A
-  one-word attribute never hides a longer object phrase ("high chair" is an object), a
-  longer attribute phrase does ("wrought iron" is metal, not a clothes iron).
+  knowledge colour (canonical: "grey" → "gray"), with its shade when one is said right
+  before it ("light green", "dark blue"; "pale" is light, "deep" dark), ``size`` /
+  ``material`` / ``shape`` the canonical values of :mod:`.goal_words`. The first word of
+  each attribute counts. A one-word attribute never hides a longer object phrase ("high
+  chair" is an object), a longer attribute phrase does ("wrought iron" is metal, not a
+  clothes iron).
 - **Relations.** A relation phrase governs the object phrases after it up to the next
   relation or room phrase ("next to the sofa and the lamp": near both). Knowledge relations
   map onto the goal's (:data:`RELATION_KINDS`): near, next to, beside, by, close to,
@@ -59,6 +61,7 @@ ROOM_RELATION = "inside"                # "in the study"
 DOOR_OBJECTS = frozenset({"door"})      # "by the door", "near the doorway"
 DOOR_ROOM_WORDS = frozenset({("entrance",), ("entry",)})   # "beside the entrance"
 CONJUNCTIONS = frozenset({"and", "or", "but", "while", "whereas"})
+SHADES = {"light": "light", "pale": "light", "dark": "dark", "deep": "dark"}
 VIEWPOINT = re.compile(r"\b(?:as\s+)?(?:seen|viewed|looking)\s+from\s+(?:the\s+)?"
                        r"(?:door(?:way)?|entrance|entry)\b", re.IGNORECASE)
 
@@ -152,7 +155,8 @@ def _attributes(raw: list[str], mentions: list[Mention], found: list[AttributeWo
     for start, end in ((lo, head.start), (head.end, hi)):
         for m in mentions:
             if m.kind == "color" and start <= m.start and m.end <= end:
-                out.setdefault("color", m.name)
+                shade = SHADES.get(raw[m.start - 1]) if m.start > 0 else None
+                out.setdefault("color", f"{shade} {m.name}" if shade else m.name)
         for a in found:
             if start <= a.start and a.end <= end:
                 out.setdefault(a.attribute, a.value)

@@ -88,6 +88,8 @@ REJECT_CONFIDENCE = 0.85
 FACTORS = {"confirmed": 3.0, "suggested": 2.0, "neutral": 1.0, "missing": 0.5,
            "absent": 0.15, "elsewhere": 0.35, "other room": 0.3, "unlikely room": 0.6}
 CLOSE_VIEW_M = 2.0              # a relation's object unmapped from this close: absent
+# a shade against the measured lightness L*: (confirmed at or past, contradicted past)
+SHADE_L = {"light": (60.0, 45.0), "dark": (40.0, 55.0)}
 THIN_M = 0.15
 SMALLER = (0.85, 1.25)          # (confirmed at or below, contradicted at or above)
 LARGER = (1.15, 0.7)            # (confirmed at or above, contradicted at or below)
@@ -175,6 +177,12 @@ def _is(kn: Knowledge, label: str, category: str) -> bool:
 
 def _attribute(words: GoalWords, key: str, value: str, category: str, cand: ObjectBrief,
                description: str) -> Clause:
+    shade, _, base = value.strip().lower().partition(" ")
+    if key == "color" and shade in SHADE_L and base:   # "light green": the shade stays
+        canonical = words.canonical(key, base)
+        if canonical is None:
+            return Clause("neutral", f"{key} {value}: unknown word")
+        return _color(words.knowledge, f"{shade} {canonical}", cand, description)
     canonical = words.canonical(key, value)
     if canonical is None:
         return Clause("neutral", f"{key} {value}: unknown word")
@@ -197,7 +205,40 @@ def _described(words: GoalWords, description: str) -> list[AttributeWord]:
     return [a for i in range(len(raw)) if (a := words.find(raw, i)) is not None]
 
 
+def lightness(rgb: tuple[float, float, float]) -> float:
+    """CIE L* (0 black .. 100 white) of an sRGB colour in [0, 1]."""
+    lin = [c / 12.92 if c <= 0.04045 else ((c + 0.055) / 1.055) ** 2.4
+           for c in (min(1.0, max(0.0, v)) for v in rgb)]
+    y = 0.2126 * lin[0] + 0.7152 * lin[1] + 0.0722 * lin[2]
+    return 116.0 * y ** (1.0 / 3.0) - 16.0 if y > 216 / 24389 else y * 24389 / 27
+
+
+def _shade(shade: str, want: str, cand: ObjectBrief) -> Clause:
+    """"light" / "dark" against the measured colour's lightness L* (:data:`SHADE_L`)."""
+    if cand.color_rgb is None:
+        return Clause("neutral", f"{shade} {want}: lightness not measured")
+    lum = lightness(cand.color_rgb)
+    confirm, contradict = SHADE_L[shade]
+    if (lum >= confirm) if shade == "light" else (lum <= confirm):
+        return Clause("confirmed", f"{shade} {want}: L* {lum:.0f}")
+    if (lum < contradict) if shade == "light" else (lum > contradict):
+        return Clause("contradicted", f"{shade} {want}: L* {lum:.0f}")
+    return Clause("neutral", f"{shade} {want}: L* {lum:.0f}, in between")
+
+
 def _color(kn: Knowledge, want: str, cand: ObjectBrief, description: str) -> Clause:
+    shade, _, base = want.partition(" ")
+    if shade in SHADE_L and base:
+        hue = _color(kn, base, cand, description)
+        if hue.outcome == "contradicted":
+            return hue
+        tone = _shade(shade, base, cand)
+        if tone.outcome == "contradicted":
+            return tone
+        if hue.outcome == "confirmed" and tone.outcome == "confirmed":
+            return Clause("confirmed", f"{hue.note}; {tone.note}")
+        return Clause("neutral" if hue.outcome != "confirmed" else "suggested",
+                      f"{hue.note}; {tone.note}")
     seen = kn.canonical_color(cand.color_name) if cand.color_name else None
     if seen is None:
         head = kn.parse(description).head

@@ -101,8 +101,8 @@ _WORD_WEIGHT = 0.5
 
 # Raise when a rule of this backend changes its answers for the same knowledge file (the
 # cache key holds it): 2 = parse_goal leaves out "as seen from the door", 3 = verify's
-# "absent" relation (both session 19).
-RULES_VERSION = 3
+# "absent" relation, 4 = colour shades (all session 19).
+RULES_VERSION = 4
 
 
 def _check_deadline(deadline: float, procedure: str) -> None:
