@@ -22,7 +22,9 @@ def test_a_runs_code_is_its_agents_modules_its_services_and_the_harness():
             "services/planner/local_planner.py", "services/planner/service.py",
             "services/sim/core.py", "services/mapper/core.py", "hsgnav/runner.py"} <= fbe
     assert not {"services/planner/hsg_agent.py", "services/planner/vlfm.py"} & fbe
-    assert not any(f.startswith(("services/hsg/", "services/vlm_gateway/")) for f in fbe)
+    assert not any(f.startswith("services/hsg/") for f in fbe)
+    # fbe runs the gateway since TextNav (issue 25): it parses and verifies for every agent
+    assert "services/vlm_gateway/service.py" in fbe
     hsg = set(stand_in.code_files("hsg"))
     assert {"services/planner/hsg_agent.py", "services/planner/pouct.py",
             "services/planner/hsg_sim.py", "services/hsg/service.py"} <= hsg
