@@ -84,13 +84,15 @@ def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
     a, q = tmp_path / "a", tmp_path / "q"
     assert cli.main(["bench", "make", "--dev", "--out", str(a)]) == 0
     assert "dev: 60 episodes in 12 houses" in capsys.readouterr().out
-    bench.make_bench(q, quick=True)
-    dev_eps, quick_eps = (load_episodes(d / "episodes.json.gz") for d in (a, q))
-    assert len(dev_eps) == len(quick_eps) == 60
+    q.mkdir()
+    for scene in bench.bench_houses(quick=True):      # the quick set's houses, no episodes
+        save_scene(scene, q / f"{scene.id}.scene.json")
+    dev_eps = load_episodes(a / "episodes.json.gz")
+    assert len(dev_eps) == 60
     assert {e.scene_id.split("_", 1)[0] for e in dev_eps} == {"dev"}
     dev_layouts = {p.read_bytes().split(b'"objects"')[0] for p in (a / "scenes").iterdir()}
-    quick_layouts = {p.read_bytes().split(b'"objects"')[0] for p in (q / "scenes").iterdir()}
-    assert not dev_layouts & quick_layouts
+    quick_layouts = {p.read_bytes().split(b'"objects"')[0] for p in q.iterdir()}
+    assert len(quick_layouts) == 12 and not dev_layouts & quick_layouts
     assert json.loads((a / "bench.json").read_text())["made_by"] == "hsgnav bench make --dev"
 
 
