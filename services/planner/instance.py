@@ -121,7 +121,7 @@ class InstanceGoal:
         self.reset_goal(Goal(category=task.target, text=text) if text else None)
 
     def observe(self, state) -> None:
-        pass
+        """Nothing to keep between steps: the map's instances are read in :meth:`targets`."""
 
     def targets(self, state, candidates: list[ObjectInstance]) -> list[ObjectInstance]:
         """The one candidate to go for: the best by :func:`match` of those not rejected."""
