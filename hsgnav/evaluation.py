@@ -402,15 +402,20 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     commit = code_version()
     settings = environment_settings({**os.environ, **(extra_env or {})})
     kept = {}
+    beyond = run_dir / BEYOND
     if resume:
         check_resume_settings(run_dir / "run.json", settings)
+        set_aside(run_dir, {e.episode_id for e in episodes})
         # lines written before they recorded their commit take the earlier run.json's
         earlier = _recorded_commit(run_dir / "run.json")
-        kept = read_result_lines(run_dir / "episodes.jsonl", episodes, earlier)
+        kept = read_result_lines(beyond, episodes, earlier)
+        kept.update(read_result_lines(run_dir / "episodes.jsonl", episodes, earlier))
         kept.update(read_result_lines(partial, episodes, earlier))
         if kept:
             print(f"run {spec.name}: {len(kept)} of {len(episodes)} episodes kept from "
                   f"an earlier run ({run_dir})")
+    else:
+        beyond.unlink(missing_ok=True)
     todo = [e for e in episodes if e.episode_id not in kept]
     with partial.open("w", encoding="utf-8") as fh:   # what is kept, then what comes
         for e in episodes:
@@ -502,6 +507,46 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     print(markdown_table(SUMMARY_HEADER, summary_rows(spec.name, summary)))
     print(f"{len(results)} episodes in {wall_s:.1f} s")
     return results
+
+
+BEYOND = "episodes.beyond.jsonl"
+
+
+def set_aside(run_dir: Path, wanted: set[str]) -> int:
+    """Keep the finished lines of ``episodes.jsonl`` and ``episodes.partial.jsonl`` whose
+    episodes this invocation does not run (a ``--resume --limit`` smaller than what an
+    earlier invocation finished) in :data:`BEYOND`, which a later ``--resume`` reads: the
+    run's files hold this invocation's episodes only, and nothing finished is lost. The
+    number of lines set aside."""
+    path = run_dir / BEYOND
+    have: set[str] = set()
+    lines: list[str] = []
+    if path.is_file():
+        for raw in path.read_bytes().splitlines():
+            try:
+                have.add(json.loads(raw.decode("utf-8"))["episode"]["episode_id"])
+                lines.append(raw.decode("utf-8"))
+            except (ValueError, KeyError, TypeError):
+                continue
+    added = 0
+    for name in ("episodes.jsonl", "episodes.partial.jsonl"):
+        source = run_dir / name
+        if not source.is_file():
+            continue
+        for raw in source.read_bytes().splitlines():
+            try:
+                line = json.loads(raw.decode("utf-8"))
+                episode_id = line["episode"]["episode_id"]
+            except (ValueError, KeyError, TypeError):
+                continue
+            if episode_id in wanted or episode_id in have or line.get("metrics") is None:
+                continue
+            have.add(episode_id)
+            lines.append(raw.decode("utf-8"))
+            added += 1
+    if added:
+        path.write_text("".join(line + "\n" for line in lines), encoding="utf-8")
+    return added
 
 
 def environment_settings(environ: Mapping[str, str]) -> dict[str, str]:

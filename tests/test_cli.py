@@ -232,3 +232,24 @@ def test_the_demo_describes_every_agent():
     parser = build_parser()
     assert parser.parse_args(["demo", "--agents", *AGENTS]).agents == list(AGENTS)
     assert build_parser().parse_args(["demo"]).agents == ["hsg", "fbe", "oracle"]
+
+
+def test_a_resume_with_a_smaller_limit_sets_the_rest_aside_and_loses_nothing(
+        tmp_path, two_rooms_scenes, capsys):
+    """A --resume --limit 1 after 2 finished episodes: the run's files hold 1, the other
+    waits in episodes.beyond.jsonl, and the next --resume keeps both (it ran them before
+    and lost them: session 19, Table 1's slices)."""
+    args = ["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
+            str(two_rooms_scenes), "--run", "oracle", "--out", str(tmp_path / "out"),
+            "--no-progress", "--no-pictures", "--no-report"]
+    assert main(args) == 0
+    run_dir = tmp_path / "out" / "oracle"
+    assert main([*args, "--resume", "--limit", "1"]) == 0
+    assert len((run_dir / "episodes.jsonl").read_text().splitlines()) == 1
+    aside = [json.loads(line) for line in (run_dir / "episodes.beyond.jsonl").read_text()
+             .splitlines()]
+    assert [a["episode"]["episode_id"] for a in aside] == ["e1"]
+    capsys.readouterr()
+    assert main([*args, "--resume"]) == 0
+    assert "2 of 2 episodes kept" in capsys.readouterr().out
+    assert len((run_dir / "episodes.jsonl").read_text().splitlines()) == 2
