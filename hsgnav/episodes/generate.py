@@ -157,15 +157,24 @@ def generate_episodes(scene: Scene, *, count: int, seed: int,
     pools = start_pools(goals, component, min_d0_m)
     if not any(pool[0].size for pool in pools):
         return []
+    used: set = set()
+    drawn = draw_starts(seed, pools, count, long_fraction_min,
+                        lambda rng, long: _draw(rng, pools, long, used))
+    return [make_episode(grid, scene, goals[g], flat, yaw, first_index + i)
+            for i, (g, flat, yaw) in enumerate(drawn)]
+
+
+def draw_starts(seed: int, pools, count: int, long_fraction_min: float, draw_one
+                ) -> list[tuple[int, int, float]]:
+    """``count`` (goal index, start cell, yaw) from ``np.random.default_rng(seed)``, in
+    episode order: the first ceil(count · ``long_fraction_min``) drawn long (when any pool
+    has long starts) by ``draw_one(rng, long)``, each with a yaw in (−π, π], then shuffled
+    so the long ones are not all first. ObjectNav and TextNav draw the same way."""
     has_long = any(pool[1].size for pool in pools)
     n_long = math.ceil(count * long_fraction_min) if has_long else 0
     rng = np.random.default_rng(seed)
-    used: set = set()
     drawn = []
     for i in range(count):
-        g, flat = _draw(rng, pools, i < n_long, used)
+        g, flat = draw_one(rng, i < n_long)
         drawn.append((g, flat, math.pi - float(rng.uniform(0.0, 2 * math.pi))))
-    order = rng.permutation(count)
-    return [make_episode(grid, scene, goals[drawn[j][0]], drawn[j][1], drawn[j][2],
-                         first_index + i)
-            for i, j in enumerate(order)]
+    return [drawn[j] for j in rng.permutation(count)]

@@ -36,6 +36,7 @@ from hsgnav.episodes.generate import (
     MIN_D0_M,
     CategoryGoal,
     check_min_d0,
+    draw_starts,
     largest_component,
     make_episode,
     start_pools,
@@ -143,18 +144,11 @@ def generate_textnav_episodes(scene: Scene, *, count: int, seed: int,
     pools = start_pools([g.goal for g in goals], component, min_d0_m)
     if not any(pool[0].size for pool in pools):
         return []
-    has_long = any(pool[1].size for pool in pools)
-    n_long = math.ceil(count * long_fraction_min) if has_long else 0
-    rng = np.random.default_rng(seed)
     used: set = set()
-    drawn = []
-    for i in range(count):
-        g, flat = _draw(rng, goals, pools, i < n_long, used)
-        drawn.append((g, flat, math.pi - float(rng.uniform(0.0, 2 * math.pi))))
-    order = rng.permutation(count)
+    drawn = draw_starts(seed, pools, count, long_fraction_min,
+                        lambda rng, long: _draw(rng, goals, pools, long, used))
     episodes = []
-    for i, j in enumerate(order):
-        g, flat, yaw = drawn[j]
+    for i, (g, flat, yaw) in enumerate(drawn):
         goal = goals[g]
         row, col = np.unravel_index(flat, grid.shape)
         extra = {"distractors": len(goal.distractors),
