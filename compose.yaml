@@ -24,7 +24,7 @@ services:
     command: ["--listen", "tcp/0.0.0.0:7447", "--no-multicast-scouting"]
     # The image's zenohd has no local counterpart: run a router session in Python.
     x-local-command: ["hsgnav", "router", "--listen", "tcp/0.0.0.0:7447"]
-    ports: ["7447:7447"]
+    ports: ["127.0.0.1:7447:7447"]   # loopback only; another host: docs/SECURITY.md
 
   sim:
     build: .
@@ -82,7 +82,7 @@ services:
     volumes: ["ollama:/root/.ollama"]
     environment:
       OLLAMA_KEEP_ALIVE: 24h
-    ports: ["11434:11434"]
+    ports: ["127.0.0.1:11434:11434"]
     deploy:
       resources:
         reservations:
@@ -94,7 +94,7 @@ services:
     command: ["--model", "Qwen/Qwen3-VL-8B-Instruct", "--max-model-len", "16384",
               "--gpu-memory-utilization", "0.90", "--limit-mm-per-prompt.video", "0"]
     volumes: ["huggingface:/root/.cache/huggingface"]
-    ports: ["8000:8000"]
+    ports: ["127.0.0.1:8000:8000"]
     ipc: host
     deploy:
       resources:

@@ -5,10 +5,11 @@
     hsgnav episodes generate             ObjectNav (or --task textnav) episodes, FMM geodesics
     hsgnav eval --episodes F --scenes D  run a set through the services, write tables
     hsgnav run --data D                  the runner alone, against running services
-    hsgnav launch [SERVICE ...]          the compose services as local processes
+    hsgnav launch [SERVICE ...]          the compose services as local processes (--secure DIR)
     hsgnav sim | mapper | hsg | planner | vlm-gateway
                                          one service (also: python -m services.sim)
-    hsgnav router                        a Zenoh router for local runs
+    hsgnav router [--secure DIR]         a Zenoh router for local runs (TLS, passwords, ACL)
+    hsgnav secure init DIR               a CA, certificates, passwords and the ACL
     hsgnav info                          @rpc/info of every live service
 """
 
@@ -383,10 +384,17 @@ def cmd_launch(args: argparse.Namespace) -> int:
     from hsgnav.launcher import LocalLauncher
 
     names = args.services or ["router", "sim", "mapper", "hsg", "planner", "vlm_gateway"]
-    launcher = LocalLauncher(names, data_dir=args.data)
+    try:
+        launcher = LocalLauncher(names, data_dir=args.data, secure=args.secure)
+    except ValueError as exc:
+        print(f"hsgnav launch: {exc}", file=sys.stderr)
+        return 2
     launcher.start()
     print(f"started {', '.join(names)}; zenoh endpoint {launcher.endpoint()}; "
           f"logs in {launcher.log_dir}; Ctrl-C stops")
+    if args.secure:
+        print("join it as the runner with: " + " ".join(
+            f"{k}='{v}'" for k, v in launcher.client_env().items()))
     try:
         while True:
             launcher.check_running()
@@ -439,8 +447,42 @@ def cmd_service(args: argparse.Namespace) -> int:
 
 def cmd_router(args: argparse.Namespace) -> int:
     from hsgnav.router import run_router
+    from hsgnav.runtime.config import ServiceConfig, load_config
 
-    return run_router(args.listen)
+    try:
+        # its own link to another router, if any: HSGNAV_ZENOH__CONNECT, __ROOT_CA, __USER ...
+        uplink = load_config(ServiceConfig, "router").zenoh
+        return run_router(args.listen, args.secure, uplink)
+    except ValueError as exc:
+        print(f"hsgnav router: {exc}", file=sys.stderr)
+        return 2
+
+
+def cmd_secure_export(args: argparse.Namespace) -> int:
+    from hsgnav.security.credentials import export
+
+    try:
+        creds = export(args.dir, args.out, args.user, force=args.force)
+    except ValueError as exc:
+        print(f"hsgnav secure export: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {creds.root}: CA, router certificate, {args.user}'s password; its router "
+          f"joins the robot's as {args.user}")
+    return 0
+
+
+def cmd_secure_init(args: argparse.Namespace) -> int:
+    from hsgnav.security.credentials import init
+
+    try:
+        creds = init(args.dir, robots=args.robot or ["robot0"], hosts=args.host or [],
+                     force=args.force)
+    except ValueError as exc:
+        print(f"hsgnav secure init: {exc}", file=sys.stderr)
+        return 2
+    print(f"wrote {creds.root}: CA, router certificate, "
+          f"{len(creds.users.read_text().splitlines())} users, access_control.json")
+    return 0
 
 
 # --- parser -------------------------------------------------------------------------------
@@ -572,6 +614,8 @@ def build_parser() -> argparse.ArgumentParser:
     launch = sub.add_parser("launch", help="run compose services as local processes")
     launch.add_argument("services", nargs="*")
     launch.add_argument("--data", default="data")
+    launch.add_argument("--secure", metavar="DIR", default=None,
+                        help="a `hsgnav secure init` folder: TLS, passwords, the ACL")
     launch.set_defaults(func=cmd_launch)
 
     for name in SERVICE_COMMANDS:
@@ -581,7 +625,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     router = sub.add_parser("router", help="a Zenoh router (Python session, router mode)")
     router.add_argument("--listen", action="append", default=None)
+    router.add_argument("--secure", metavar="DIR", default=None,
+                        help="TLS, passwords and the ACL from a `hsgnav secure init` folder")
     router.set_defaults(func=cmd_router)
+
+    secure = sub.add_parser("secure", help="credentials for the secured fabric").add_subparsers(
+        dest="secure_command", required=True)
+    sinit = secure.add_parser("init", help="a CA, the router's certificate, passwords, ACL")
+    sinit.add_argument("dir")
+    sinit.add_argument("--robot", action="append", default=None,
+                       help="a robot whose pipeline it admits (repeat; default robot0; "
+                            "'*': any robot)")
+    sinit.add_argument("--host", action="append", default=None,
+                       help="a name or address the router is reached at besides localhost")
+    sinit.add_argument("--force", action="store_true", help="replace existing credentials")
+    sinit.set_defaults(func=cmd_secure_init)
+    sexp = secure.add_parser("export", help="the folder of another host, whose router joins "
+                                            "the robot's as one user (e.g. the gateway's)")
+    sexp.add_argument("dir")
+    sexp.add_argument("out")
+    sexp.add_argument("--user", required=True, help="e.g. vlm_gateway.robot0")
+    sexp.add_argument("--force", action="store_true", help="replace existing credentials")
+    sexp.set_defaults(func=cmd_secure_export)
 
     info = sub.add_parser("info", help="@rpc/info of every live service")
     info.set_defaults(func=cmd_info)
@@ -603,7 +668,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command in ("demo", "eval", "launch", "run"):
         _exit_on_sigterm()
     if args.command == "router" and not args.listen:
-        args.listen = ["tcp/127.0.0.1:7447"]
+        args.listen = [f"{'tls' if args.secure else 'tcp'}/127.0.0.1:7447"]
     if args.command not in SERVICE_COMMANDS:
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format="%(asctime)s %(levelname)s %(name)s: %(message)s")

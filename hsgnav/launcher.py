@@ -18,6 +18,11 @@ variables (``HSGNAV_VLM_GATEWAY__BACKEND=openai`` beats compose's
 ``${VLM_BACKEND:-offline}``) < ``extra_env`` (what ``hsgnav eval`` sets per run); the
 robot name and the Zenoh endpoints are the launch's own and are not taken from the caller.
 
+``secure`` (a ``hsgnav secure init`` folder; ``hsgnav launch --secure DIR``) makes the
+router a TLS-only gatekeeper with passwords and the access-control list, rewrites the
+endpoints to ``tls/127.0.0.1:<port>`` and gives each process its own user name (the
+planner of a ground-truth agent is the ``oracle``; :mod:`hsgnav.security.acl`).
+
 Processes stop with SIGTERM and are killed if still alive after the grace period; on Linux
 each also gets SIGTERM when the launching process dies (:func:`die_with_parent`).
 """
@@ -106,9 +111,11 @@ def _environment(raw: Any) -> dict[str, str]:
 class Rewriter:
     """Maps container-world strings (hosts, ports, mount paths) to this host."""
 
-    def __init__(self, services: set[str], mounts: dict[str, Path]) -> None:
+    def __init__(self, services: set[str], mounts: dict[str, Path],
+                 scheme: str = "tcp") -> None:
         self.services = services
         self.mounts = mounts
+        self.scheme = scheme          # "tls" on a secured fabric
         self.ports: dict[str, int] = {}
 
     def local_port(self, port: str) -> int:
@@ -117,7 +124,7 @@ class Rewriter:
         return self.ports[port]
 
     def endpoint(self, port: str) -> str:
-        return f"tcp/127.0.0.1:{self.local_port(port)}"
+        return f"{self.scheme}/127.0.0.1:{self.local_port(port)}"
 
     def __call__(self, text: str) -> str:
         def sub(match: re.Match) -> str:
@@ -135,7 +142,8 @@ class Rewriter:
 
 def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
                  extra_env: dict[str, str] | None = None,
-                 rewriter: Rewriter | None = None) -> tuple[list[LaunchSpec], Rewriter]:
+                 rewriter: Rewriter | None = None,
+                 secure: Path | None = None) -> tuple[list[LaunchSpec], Rewriter]:
     services = compose["services"]
     unknown = [n for n in names if n not in services]
     if unknown:
@@ -146,7 +154,8 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
         for volume in service.get("volumes", []) or []:
             if isinstance(volume, str) and ":" in volume:
                 mounts[volume.split(":")[1]] = data_dir
-    rewriter = rewriter or Rewriter(set(services), mounts)
+    rewriter = rewriter or Rewriter(set(services), mounts,
+                                    scheme="tls" if secure else "tcp")
     specs = []
     for name in names:
         service = services[name]
@@ -166,6 +175,10 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
                for k, v in _environment(service.get("environment")).items()}
         env.update(caller_settings(os.environ))
         env.update(extra_env or {})
+        if secure is not None and name == "router":
+            argv += ["--secure", str(secure)]
+        elif secure is not None:
+            env.update(secure_env(secure, principal(name, env), env.get("HSGNAV_ROBOT", "")))
         specs.append(LaunchSpec(name, argv, env))
     return specs, rewriter
 
@@ -185,6 +198,29 @@ def die_with_parent() -> None:
         return
 
 
+def principal(service: str, env: dict[str, str]) -> str:
+    """Who ``service`` is on a secured fabric: itself, except the planner of an agent that
+    reads the ground truth (the labelled oracle)."""
+    if service != "planner":
+        return service
+    from services.planner.registry import AGENTS
+
+    agent = AGENTS.get(env.get("HSGNAV_PLANNER__AGENT", ""))
+    return "oracle" if agent is not None and agent.ground_truth else "planner"
+
+
+def secure_env(secure: Path, who: str, robot: str) -> dict[str, str]:
+    """The ``HSGNAV_ZENOH__*`` settings of ``who`` on ``robot`` from a credentials folder."""
+    from hsgnav.security.acl import username
+    from hsgnav.security.credentials import Credentials
+
+    creds = Credentials(secure)
+    user = username(who, robot or "robot0")
+    creds.check(user=user)
+    return {"HSGNAV_ZENOH__ROOT_CA": str(creds.ca_cert), "HSGNAV_ZENOH__USER": user,
+            "HSGNAV_ZENOH__PASSWORD_FILE": str(creds.password_file(user))}
+
+
 WIRING = ("HSGNAV_ROBOT", "HSGNAV_ZENOH__")   # the launch's own: which robot, which router
 
 
@@ -202,13 +238,17 @@ class LocalLauncher:
     def __init__(self, names: list[str], *, data_dir: str | Path,
                  compose_path: str | Path | None = None, log_dir: str | Path | None = None,
                  extra_env: dict[str, str] | None = None,
-                 rewriter: Rewriter | None = None) -> None:
-        """``rewriter``: another launch's, to join the router it started (its ports)."""
+                 rewriter: Rewriter | None = None,
+                 secure: str | Path | None = None) -> None:
+        """``rewriter``: another launch's, to join the router it started (its ports);
+        ``secure``: a ``hsgnav secure init`` folder."""
         self.compose_path = Path(compose_path or default_compose_path())
         self.compose = load_compose(self.compose_path)
         self.data_dir = Path(data_dir).resolve()
+        self.secure = Path(secure).resolve() if secure else None
         self.specs, self.rewriter = launch_specs(self.compose, names, data_dir=self.data_dir,
-                                                 extra_env=extra_env, rewriter=rewriter)
+                                                 extra_env=extra_env, rewriter=rewriter,
+                                                 secure=self.secure)
         self.log_dir = Path(log_dir) if log_dir else self.data_dir / "logs"
         self.processes: dict[str, subprocess.Popen] = {}
 
@@ -216,10 +256,14 @@ class LocalLauncher:
         """The local endpoint that stands for the router's compose port."""
         return self.rewriter.endpoint(compose_port)
 
-    def client_env(self) -> dict[str, str]:
-        """Environment that makes a process of ours join the launched network."""
-        return {"HSGNAV_ZENOH__MODE": "client",
-                "HSGNAV_ZENOH__CONNECT": f'["{self.endpoint()}"]'}
+    def client_env(self, who: str = "runner", robot: str = "") -> dict[str, str]:
+        """Environment that makes a process of ours join the launched network (as ``who``
+        on ``robot`` when it is secured)."""
+        env = {"HSGNAV_ZENOH__MODE": "client",
+               "HSGNAV_ZENOH__CONNECT": f'["{self.endpoint()}"]'}
+        if self.secure is not None:
+            env.update(secure_env(self.secure, who, robot))
+        return env
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)

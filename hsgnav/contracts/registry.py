@@ -37,6 +37,9 @@ class Channel:
     must not be dropped under load; Zenoh's default DROP loses multi-MB puts).
     ``queue_size``/``overflow`` bound the receiver's hand-off queue.
     ``max_payload_bytes`` rejects oversized payloads before decoding.
+    ``readers`` are the principals (:data:`PRINCIPALS`) that subscribe to the stream or
+    call the procedure; the owner ``service`` alone puts it or answers it. The secured
+    fabric's access-control list is made from these (:mod:`hsgnav.security.acl`).
     """
 
     name: str
@@ -49,6 +52,7 @@ class Channel:
     queue_size: int = 64
     overflow: Overflow = Overflow.REJECT_NEW
     max_payload_bytes: int = 1 * MiB
+    readers: tuple[str, ...] = ()
     description: str = ""
 
     def key(self, robot: str) -> str:
@@ -65,7 +69,8 @@ def check_chunk(value: str, what: str) -> None:
 
 def info_channel(service: str) -> Channel:
     return Channel(f"{service}.info", service, "@rpc/info", Kind.RPC, m.InfoRequest,
-                   m.ServiceInfo, description="name, version, contract major, config digest")
+                   m.ServiceInfo, readers=("runner",),
+                   description="name, version, contract major, config digest")
 
 
 def alive_key(robot: str, service: str) -> str:
@@ -76,28 +81,37 @@ def alive_key(robot: str, service: str) -> str:
 _SIM = [
     Channel("sim.observation", "sim", "observation", Kind.PUB, m.Observation,
             queue_size=8, overflow=Overflow.DROP_OLDEST, max_payload_bytes=64 * MiB,
+            readers=("mapper", "planner", "oracle"),
             description="posed RGB-D + instance segmentation, one per step"),
     Channel("sim.episode_status", "sim", "episode_status", Kind.PUB, m.EpisodeStatus,
-            queue_size=256, description="episode started / ended"),
+            queue_size=256, readers=("runner",),
+            description="episode started / ended"),
     Channel("sim.reset", "sim", "@rpc/reset", Kind.RPC, m.ResetRequest, m.ResetReply,
+            readers=("runner",),
             description="load the scene if needed, place the agent, publish step 0"),
     Channel("sim.step", "sim", "@rpc/step", Kind.RPC, m.StepRequest, m.StepReply,
+            readers=("planner", "oracle"),
             description="apply one action at a step number (idempotent by step)"),
     Channel("sim.metrics", "sim", "@rpc/metrics", Kind.RPC, m.MetricsRequest,
-            m.EpisodeMetrics, description="metrics of a finished episode"),
+            m.EpisodeMetrics, readers=("runner",),
+            description="metrics of a finished episode"),
     Channel("sim.episode_info", "sim", "@rpc/episode_info", Kind.RPC, m.EpisodeInfoRequest,
-            m.EpisodeInfo, description="the task of a running episode (no ground truth)"),
+            m.EpisodeInfo, readers=("mapper", "planner", "oracle"),
+            description="the task of a running episode (no ground truth)"),
     Channel("sim.ground_truth", "sim", "@rpc/ground_truth", Kind.RPC, m.GroundTruthRequest,
             m.GroundTruthReply, max_payload_bytes=1 * MiB,
+            readers=("oracle",),
             description="labelled oracle access to the goal distance field"),
 ]
 
 _MAPPER = [
     Channel("mapper.update", "mapper", "update", Kind.PUB, m.MapUpdate, queue_size=8,
             overflow=Overflow.DROP_OLDEST, max_payload_bytes=64 * MiB,
+            readers=("hsg", "planner", "oracle", "runner"),
             description="occupancy, frontiers with IG, object upserts; one per step"),
     Channel("mapper.keyframe", "mapper", "@rpc/keyframe", Kind.RPC, m.KeyframeRequest,
-            m.Keyframe, description="a stored keyframe (RGB JPEG + pose) by id"),
+            m.Keyframe, readers=("hsg", "planner", "oracle"),
+            description="a stored keyframe (RGB JPEG + pose) by id"),
 ]
 
 # The gateway's procedures. Requests carry images (JPEG keyframes) up to a few MB; the
@@ -105,40 +119,51 @@ _MAPPER = [
 _GATEWAY = [
     Channel("vlm_gateway.caption", "vlm_gateway", "@rpc/caption", Kind.RPC,
             m.CaptionRequest, m.CaptionReply, max_payload_bytes=16 * MiB,
+            readers=("hsg",),
             description="zone caption from a keyframe and/or its objects"),
     Channel("vlm_gateway.summarize", "vlm_gateway", "@rpc/summarize", Kind.RPC,
             m.SummarizeRequest, m.SummarizeReply,
+            readers=("hsg",),
             description="region summary from its zones' descriptions"),
     Channel("vlm_gateway.prior", "vlm_gateway", "@rpc/prior", Kind.RPC,
             m.PriorRequest, m.PriorReply,
+            readers=("planner", "oracle"),
             description="semantic prior of the target per candidate node, in [0, 1]"),
     Channel("vlm_gateway.verify", "vlm_gateway", "@rpc/verify", Kind.RPC,
             m.VerifyRequest, m.VerifyReply, max_payload_bytes=16 * MiB,
+            readers=("planner", "oracle"),
             description="does the described/seen object match the target instance"),
     Channel("vlm_gateway.parse_goal", "vlm_gateway", "@rpc/parse_goal", Kind.RPC,
             m.ParseGoalRequest, m.ParseGoalReply,
+            readers=("planner", "oracle"),
             description="an instance text parsed into category, attributes, relations, room"),
     Channel("vlm_gateway.embed", "vlm_gateway", "@rpc/embed", Kind.RPC,
-            m.EmbedRequest, m.EmbedReply, description="text embeddings, unit rows"),
+            m.EmbedRequest, m.EmbedReply, readers=("hsg", "planner", "oracle"),
+            description="text embeddings, unit rows"),
     Channel("vlm_gateway.frame_score", "vlm_gateway", "@rpc/frame_score", Kind.RPC,
             m.FrameScoreRequest, m.FrameScoreReply, max_payload_bytes=16 * MiB,
+            readers=("planner", "oracle"),
             description="one score in [0, 1] of a whole frame against the target's prompt"),
     Channel("vlm_gateway.stats", "vlm_gateway", "@rpc/stats", Kind.RPC,
             m.GatewayStatsRequest, m.GatewayStats,
+            readers=("runner",),
             description="queue depth, latency percentiles, cache hit rate, errors"),
 ]
 
 _HSG = [
     Channel("hsg.graph", "hsg", "graph", Kind.PUB, m.SceneGraph, queue_size=4,
             overflow=Overflow.DROP_OLDEST, max_payload_bytes=64 * MiB,
+            readers=("planner", "oracle", "runner"),
             description="HSG_t snapshots, tagged with the map step they reflect"),
     Channel("hsg.snapshot", "hsg", "@rpc/graph", Kind.RPC, m.SceneGraphRequest, m.SceneGraph,
+            readers=("planner", "oracle", "runner"),
             description="the latest HSG_t snapshot"),
 ]
 
 _PLANNER = [
     Channel("planner.summary", "planner", "@rpc/summary", Kind.RPC, m.PlannerSummaryRequest,
-            m.PlannerSummary, description="the decisions of an episode (the last few kept)"),
+            m.PlannerSummary, readers=("runner",),
+            description="the decisions of an episode (the last few kept)"),
 ]
 
 CHANNELS: dict[str, Channel] = {c.name: c for c in
@@ -146,6 +171,17 @@ CHANNELS: dict[str, Channel] = {c.name: c for c in
 SERVICES = ("sim", "mapper", "hsg", "planner", "vlm_gateway")
 for _service in SERVICES:
     CHANNELS[f"{_service}.info"] = info_channel(_service)
+
+# Who joins the fabric: the five services, the planner run as the labelled oracle (the one
+# principal that reads the ground truth; it answers as the planner) and the runner (resets,
+# metrics, summaries, every service's info; ``hsgnav eval``, ``run`` and ``info``).
+PRINCIPALS = (*SERVICES, "oracle", "runner")
+SERVES_AS = {"oracle": "planner"}
+# Zenoh's largest message (its default is 1 GiB): the largest payload a channel accepts plus
+# room for the framing; a bigger one is dropped by the transport before it is reassembled.
+MAX_MESSAGE_BYTES = max(c.max_payload_bytes for c in CHANNELS.values()) + 1 * MiB
+_unknown = {r for c in CHANNELS.values() for r in c.readers} - set(PRINCIPALS)
+assert not _unknown, f"readers that are no principal: {_unknown}"
 
 
 def channel(name: str) -> Channel:

@@ -38,15 +38,44 @@ class ZenohSettings(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
     connect: list[str] = []             # e.g. ["tcp/127.0.0.1:7447"]
     listen: list[str] = []              # empty = Zenoh's default for the mode
     multicast_scouting: bool = False    # off by default: explicit endpoints are reproducible
+    # The secured fabric (issue 26, docs/SECURITY.md): a ``tls/`` router is checked against
+    # this CA certificate, and the router knows this process by user name and password
+    # (``hsgnav secure init`` writes both; the password never travels in the environment).
+    root_ca: str = ""
+    user: str = ""
+    password_file: str = ""
+
+    def __post_init__(self) -> None:
+        if bool(self.user) != bool(self.password_file):
+            raise ValueError("zenoh.user and zenoh.password_file go together "
+                             f"(user '{self.user}', password_file '{self.password_file}')")
 
     def to_json5(self) -> str:
+        return msgspec.json.encode(self.to_dict()).decode()
+
+    def to_dict(self) -> dict[str, Any]:
+        """Zenoh's configuration (its JSON5 tree) for these settings."""
+        from hsgnav.contracts.registry import MAX_MESSAGE_BYTES
+
         conf: dict[str, Any] = {"mode": self.mode,
                                 "scouting": {"multicast": {"enabled": self.multicast_scouting}}}
         if self.connect:
             conf["connect"] = {"endpoints": list(self.connect)}
         if self.listen:
             conf["listen"] = {"endpoints": list(self.listen)}
-        return msgspec.json.encode(conf).decode()
+        link: dict[str, Any] = {"rx": {"max_message_size": MAX_MESSAGE_BYTES}}
+        transport: dict[str, Any] = {"link": link}
+        if self.root_ca:
+            link["tls"] = {"root_ca_certificate": self.root_ca}
+        if self.user:
+            try:
+                password = Path(self.password_file).read_text(encoding="utf-8").strip()
+            except OSError as exc:
+                raise ValueError(f"zenoh.password_file: cannot read {self.password_file} "
+                                 f"({exc.strerror})") from None
+            transport["auth"] = {"usrpwd": {"user": self.user, "password": password}}
+        conf["transport"] = transport
+        return conf
 
 
 class ServiceConfig(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
