@@ -380,6 +380,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0 if all(r.metrics is not None for r in results) else 1
 
 
+LAUNCH_RESTARTS = 3   # a service that dies more often stops the launch
+
+
 def cmd_launch(args: argparse.Namespace) -> int:
     from hsgnav.launcher import LocalLauncher
 
@@ -395,9 +398,19 @@ def cmd_launch(args: argparse.Namespace) -> int:
     if args.secure:
         print("join it as the runner with: " + " ".join(
             f"{k}='{v}'" for k, v in launcher.client_env().items()))
+    restarts: dict[str, int] = {}
     try:
         while True:
-            launcher.check_running()
+            for name, code in launcher.dead().items():
+                restarts[name] = restarts.get(name, 0) + 1
+                if name == "router" or restarts[name] > LAUNCH_RESTARTS:
+                    print(f"hsgnav launch: {name} exited ({code}), "
+                          f"{restarts[name] - 1} restarts already; stopping "
+                          f"(logs in {launcher.log_dir})", file=sys.stderr)
+                    return 1
+                print(f"hsgnav launch: {name} exited ({code}); restarting it alone "
+                      f"({restarts[name]} of {LAUNCH_RESTARTS})", file=sys.stderr)
+                launcher.restart(name)
             time.sleep(1.0)
     except KeyboardInterrupt:
         pass

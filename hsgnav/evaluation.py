@@ -319,13 +319,24 @@ def add_counters(total: dict[str, dict[str, int]], more: dict[str, dict[str, int
             mine[key] = mine.get(key, 0) + n
 
 
+def _trouble(pipeline: Pipeline, watchdog) -> str | None:
+    """'sim exited (1)', 'mapper stuck: no heartbeat for 5.2 s (last seq 40)' or None."""
+    stuck = watchdog.stuck()
+    return pipeline.dead() or ", ".join(f"{s} stuck: {why}" for s, why in stuck.items()) \
+        or None
+
+
 async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: dict[str, str],
                   max_steps: int, wait_s: float, on_result,
                   counters: dict[str, dict[str, int]] | None = None) -> list:
-    """Run ``episodes`` on ``pipeline``, restarting it when a process dies; the services'
-    counters of each start are added to ``counters``."""
+    """Run ``episodes`` on ``pipeline``, restarting it when a process dies or stops
+    beating (:class:`~hsgnav.runtime.heartbeat.Watchdog`: a SIGSTOPped or hung service is
+    noticed within seconds, not at the episode timeout); the episode it was on is reported
+    with why (``--resume`` runs it again); the services' counters of each start are added
+    to ``counters``."""
     from hsgnav.runner import EpisodeResult, Runner, wait_for_services
     from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.heartbeat import Watchdog
     from hsgnav.runtime.node import Node
 
     results = []
@@ -343,12 +354,14 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
                                    f"(logs in {pipeline.launcher.log_dir})") from None
             runner = Runner(node, max_steps=max_steps,
                             collect_maps="mapper" in pipeline.spec.services)
+            watchdog = Watchdog(node, pipeline.spec.services)
+
             while queue:
                 episode = queue[0]
                 task = asyncio.ensure_future(runner.run_one(episode))
                 while not task.done():
                     await asyncio.wait({task}, timeout=1.0)
-                    death = pipeline.dead()
+                    death = _trouble(pipeline, watchdog)
                     if death and not task.done():
                         task.cancel()
                         result = EpisodeResult(episode, None, death, 0.0)
@@ -358,9 +371,10 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
                 queue.pop(0)
                 results.append(result)
                 on_result(result)
-                death = pipeline.dead()
+                death = _trouble(pipeline, watchdog)
                 if death:
                     break
+            watchdog.close()
             if counters is not None:
                 add_counters(counters, await service_counters(node, pipeline.spec.services))
         finally:

@@ -267,21 +267,42 @@ class LocalLauncher:
 
     def start(self) -> None:
         self.log_dir.mkdir(parents=True, exist_ok=True)
-        repo_root = str(self.compose_path.parent)
         for spec in self.specs:
-            env = {**os.environ, **spec.env}
-            env["PYTHONPATH"] = os.pathsep.join(
-                p for p in (repo_root, env.get("PYTHONPATH", "")) if p)
-            log_file = open(self.log_dir / f"{spec.name}.log", "ab")  # noqa: SIM115
-            self.processes[spec.name] = subprocess.Popen(
-                spec.argv, env=env, stdout=log_file, stderr=subprocess.STDOUT,
-                cwd=repo_root, start_new_session=True, preexec_fn=die_with_parent)
-            log_file.close()
-            if spec.name == "router" and "7447" in self.rewriter.ports:
-                wait_port(self.rewriter.ports["7447"])
+            self._spawn(spec)
+
+    def _spawn(self, spec: LaunchSpec) -> None:
+        repo_root = str(self.compose_path.parent)
+        env = {**os.environ, **spec.env}
+        env["PYTHONPATH"] = os.pathsep.join(
+            p for p in (repo_root, env.get("PYTHONPATH", "")) if p)
+        log_file = open(self.log_dir / f"{spec.name}.log", "ab")  # noqa: SIM115
+        self.processes[spec.name] = subprocess.Popen(
+            spec.argv, env=env, stdout=log_file, stderr=subprocess.STDOUT,
+            cwd=repo_root, start_new_session=True, preexec_fn=die_with_parent)
+        log_file.close()
+        if spec.name == "router" and "7447" in self.rewriter.ports:
+            wait_port(self.rewriter.ports["7447"])
+
+    def dead(self) -> dict[str, int]:
+        """``{name: exit code}`` of the processes that have ended."""
+        return {n: p.returncode for n, p in self.processes.items() if p.poll() is not None}
+
+    def restart(self, name: str, grace_s: float = 5.0) -> None:
+        """Start ``name`` again alone (killed first if it still runs); the router and the
+        other services keep running and the new process joins the same router."""
+        spec = next(s for s in self.specs if s.name == name)
+        proc = self.processes.get(name)
+        if proc is not None and proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(timeout=grace_s)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        self._spawn(spec)
 
     def check_running(self) -> None:
-        dead = {n: p.returncode for n, p in self.processes.items() if p.poll() is not None}
+        dead = self.dead()
         if dead:
             raise RuntimeError(f"services exited: {dead} (logs in {self.log_dir})")
 

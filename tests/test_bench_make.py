@@ -33,6 +33,12 @@ def _scenes_without_attributes_sha256(scenes_dir) -> str:
     return h.hexdigest()
 
 
+@pytest.fixture(scope="module")
+def quick_houses():
+    """The quick set's 12 houses, built once for the tests that only read them."""
+    return bench.bench_houses(quick=True)
+
+
 def _check_textnav(episodes, scenes_dir, per_house: int) -> None:
     houses = {e.scene_id for e in episodes}
     assert len(episodes) == per_house * len(houses)
@@ -78,14 +84,14 @@ def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, 
 
 
 @pytest.mark.timeout(450)   # two sets built, each with its TextNav set
-def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
+def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys, quick_houses):
     """``--dev``, the set to tune on: the quick set's shape, its own houses and seeds (that
     a build gives the same bytes twice is the quick set's test: the same code)."""
     a, q = tmp_path / "a", tmp_path / "q"
     assert cli.main(["bench", "make", "--dev", "--out", str(a)]) == 0
     assert "dev: 60 episodes in 12 houses" in capsys.readouterr().out
     q.mkdir()
-    for scene in bench.bench_houses(quick=True):      # the quick set's houses, no episodes
+    for scene in quick_houses:                        # the quick set's houses, no episodes
         save_scene(scene, q / f"{scene.id}.scene.json")
     dev_eps = load_episodes(a / "episodes.json.gz")
     assert len(dev_eps) == 60
@@ -97,14 +103,15 @@ def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys):
 
 
 @pytest.mark.timeout(300)
-def test_the_textnav_set_has_at_least_200_episodes_in_the_benchmarks_houses(tmp_path):
+def test_the_textnav_set_has_at_least_200_episodes_in_the_benchmarks_houses(tmp_path,
+                                                                         quick_houses):
     """Issue 25: 5 TextNav episodes in every one of the 48 houses (so 240), a same-category
     distractor in every one (>= 70 % asked), one in another room in >= 30 %. Built here on
     the quick set's 12 houses, which are the main set's first three of each family with
     the main set's seeds (the 48 take 150 s; `hsgnav bench make` prints the whole set's
     count and shares)."""
     assert bench.TEXTNAV_PER_HOUSE * sum(bench.FAMILY_HOUSES.values()) >= 200
-    scenes = bench.bench_houses(quick=True)
+    scenes = quick_houses
     textnav = bench.textnav_set(scenes, quick=False)
     assert textnav.name == "textnav"
     assert len(textnav.episodes) == bench.TEXTNAV_PER_HOUSE * len(scenes)

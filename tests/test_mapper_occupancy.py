@@ -277,3 +277,13 @@ def test_a_worktop_overhanging_at_the_agents_height_is_mapped_as_an_obstacle():
     assert not any(state_at(new, x, y) == FREE for x, y in under)
     old = map_scene(scene, poses, profile, OccupancySettings(obstacle_max_height_m=0.88))
     assert all(state_at(old, x, y) == FREE for x, y in under[:-1])   # up to the body's face
+
+
+def test_a_pose_kilometres_away_is_refused_before_the_map_grows_to_it():
+    """issue 26: a frame at (9 km, 9 km) once asked for a 180k x 180k grid."""
+    occ = OccupancyMap()
+    occ.integrate(wall_depth(CAM, 3.0), CAM, 1.0, 2.0, 0.0)
+    before = occ.grid.copy()
+    with pytest.raises(ValueError, match="pose: the map would grow to"):
+        occ.integrate(wall_depth(CAM, 3.0), CAM, 9000.0, 9000.0, 0.0)
+    assert np.array_equal(occ.grid, before)

@@ -125,6 +125,9 @@ def test_an_authenticated_peer_outside_the_acl_cannot_call_put_or_answer(creds, 
         seen: list[bytes] = []
         keep.append(mapper.declare_subscriber(channel("sim.observation").key(ROBOT),
                                               lambda s: seen.append(s.payload.to_bytes())))
+        watched: list[bytes] = []   # an outsider watching every frame
+        keep.append(outsider.declare_subscriber(f"hsgnav/@v1/{ROBOT}/**",
+                                                lambda s: watched.append(s.payload.to_bytes())))
         keep.append(sim.liveliness().declare_token(f"hsgnav/@v1/{ROBOT}/sim/@alive"))
         time.sleep(0.5)
         # the pipeline's own calls go through ...
@@ -150,6 +153,7 @@ def test_an_authenticated_peer_outside_the_acl_cannot_call_put_or_answer(creds, 
         publisher.put(b"real")      # a declared publisher, as the services' (Node) are
         time.sleep(0.5)
         assert seen == [b"real"]
+        assert b"real" not in watched
         # only the runner sees who is alive; an outsider's token reaches nobody
         keep.append(outsider.liveliness().declare_token(f"hsgnav/@v1/{ROBOT}/mapper/@alive"))
         time.sleep(0.3)

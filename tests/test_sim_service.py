@@ -111,6 +111,8 @@ def test_walls_stop_the_agent_and_count_collisions(run):
 
 @pytest.mark.parametrize("changes, code, field", [
     ({"scene_id": "nowhere"}, m.ErrorCode.NOT_FOUND, "episode.scene_id"),
+    ({"scene_id": "../two_rooms"}, m.ErrorCode.BAD_REQUEST, "episode.scene_id"),
+    ({"scene_id": "a" * 100_000}, m.ErrorCode.BAD_REQUEST, "episode.scene_id"),  # fuzz
     ({"goal_object_ids": ["o99"]}, m.ErrorCode.NOT_FOUND, "episode.goal_object_ids[0]"),
     ({"start_position": (5.0, 0.5)}, m.ErrorCode.BAD_REQUEST, "episode.start_position"),
     ({"task": "pointnav"}, m.ErrorCode.BAD_REQUEST, "episode.task"),

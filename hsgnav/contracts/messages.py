@@ -65,6 +65,19 @@ class ServiceInfo(Message):
     counters: dict[str, int] = {}
 
 
+class Heartbeat(Message):
+    """Published by every service once a second from a thread of its own (issue 26): a
+    service whose beats stop (dead, SIGSTOPped, wedged) is noticed by the runner within
+    seconds, while one busy in a long computation keeps beating and says how long its
+    event loop has not run (``loop_lag_ms``)."""
+
+    service: str
+    pid: int
+    seq: int                  # 0, 1, 2 ... since the service started
+    handled: int              # inputs received so far (its ``*.received`` counters): progress
+    loop_lag_ms: float        # how long ago its event loop last ran a tick
+
+
 # --- geometry ------------------------------------------------------------------------------
 
 
@@ -310,7 +323,10 @@ class GroundTruthReply(Message):
 
 WORLD_LIMIT_M = 1.0e4        # |x|, |y| of any pose or origin (a house is not 10 km wide)
 MIN_CELL_M, MAX_CELL_M = 0.01, 1.0
-MAX_GRID_CELLS = 20_000       # a side of an occupancy grid (1 km at 5 cm)
+MAX_GRID_CELLS = 8_000        # a side of an occupancy grid (400 m at 5 cm)
+# all its cells (200 m x 200 m at 5 cm; a house is 10-40 m a side): a fuzzed 8192 x 8192
+# grid had hsg partition 67 M cells (issue 26's fuzz, docs/BENCHMARKS.md)
+MAX_GRID_AREA = 16_000_000
 MAX_INFLATED_BYTES = 512 * 2**20
 
 
@@ -458,9 +474,10 @@ class MapUpdate(Message):
                              f"got {self.cell_m}")
         _check_xy(self.origin_xy_m, "origin_xy_m")
         shape = self.occupancy.shape
-        if len(shape) != 2 or not all(1 <= n <= MAX_GRID_CELLS for n in shape):
+        if len(shape) != 2 or not all(1 <= n <= MAX_GRID_CELLS for n in shape) \
+                or shape[0] * shape[1] > MAX_GRID_AREA:
             raise ValueError(f"occupancy: expected a 2-D grid of 1 to {MAX_GRID_CELLS} cells "
-                             f"a side, got shape {shape}")
+                             f"a side and at most {MAX_GRID_AREA} in all, got shape {shape}")
         self.occupancy.validate()
 
 

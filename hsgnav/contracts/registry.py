@@ -73,6 +73,13 @@ def info_channel(service: str) -> Channel:
                    description="name, version, contract major, config digest")
 
 
+def heartbeat_channel(service: str) -> Channel:
+    return Channel(f"{service}.heartbeat", service, "heartbeat", Kind.PUB, m.Heartbeat,
+                   block=False, queue_size=16, overflow=Overflow.DROP_OLDEST,
+                   readers=("runner",),
+                   description="once a second, from a thread: alive and making progress")
+
+
 def alive_key(robot: str, service: str) -> str:
     check_chunk(robot, "robot")
     return f"{KEY_PREFIX}/{robot}/{service}/@alive"
@@ -171,6 +178,7 @@ CHANNELS: dict[str, Channel] = {c.name: c for c in
 SERVICES = ("sim", "mapper", "hsg", "planner", "vlm_gateway")
 for _service in SERVICES:
     CHANNELS[f"{_service}.info"] = info_channel(_service)
+    CHANNELS[f"{_service}.heartbeat"] = heartbeat_channel(_service)
 
 # Who joins the fabric: the five services, the planner run as the labelled oracle (the one
 # principal that reads the ground truth; it answers as the planner) and the runner (resets,

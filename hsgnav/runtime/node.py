@@ -68,6 +68,7 @@ class _HandOff:
         self.ready = asyncio.Event()
 
     def push(self, item: Any) -> None:  # runs on the loop
+        self.node.count(f"{self.channel.name}.received")   # every input, before any check
         if len(self.items) >= self.channel.queue_size:
             self.node.count(f"{self.channel.name}.{self.what}_overflow")
             if self.channel.overflow is Overflow.DROP_OLDEST:

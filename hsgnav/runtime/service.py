@@ -1,4 +1,5 @@
-"""Service lifecycle: open the node, declare liveliness and ``@rpc/info``, run, stop.
+"""Service lifecycle: open the node, declare liveliness, ``@rpc/info`` and the heartbeat
+(:mod:`hsgnav.runtime.heartbeat`), run, stop.
 
 A service is a thin asyncio shell over a synchronous core. It subclasses
 :class:`Service`, declares its channels in :meth:`Service.start` and optionally runs a
@@ -20,6 +21,7 @@ import hsgnav
 from hsgnav.contracts.messages import InfoRequest, ServiceInfo
 from hsgnav.contracts.registry import info_channel
 from hsgnav.runtime.config import ServiceConfig, config_digest, load_config
+from hsgnav.runtime.heartbeat import Beater
 from hsgnav.runtime.node import Node
 
 log = logging.getLogger(__name__)
@@ -72,8 +74,11 @@ async def serve_forever(service: Service, *, install_signals: bool = True) -> No
     if install_signals:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, stop.set)
+    beater = None
     try:
         await start_service(service, node)
+        beater = Beater(node, service.name)
+        beater.start()
         log.info("%s started (robot=%s, pid=%d)", service.name, service.config.robot,
                  os.getpid())
         run_task = asyncio.ensure_future(service.run())
@@ -85,6 +90,8 @@ async def serve_forever(service: Service, *, install_signals: bool = True) -> No
         if run_task in done and not run_task.cancelled() and run_task.exception():
             raise run_task.exception()  # type: ignore[misc]
     finally:
+        if beater is not None:
+            beater.stop()
         try:
             await asyncio.wait_for(service.stop(), 2.0)
         except TimeoutError:

@@ -62,6 +62,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from hsgnav.contracts.messages import MAX_GRID_AREA, MAX_GRID_CELLS
 from hsgnav.geometry import PinholeCamera
 from hsgnav.nav.grid import NavGrid
 from hsgnav.nav.occupancy import FREE, OCCUPIED, UNKNOWN, navigable_cells  # noqa: F401
@@ -271,7 +272,12 @@ class OccupancyMap:
             return
         new_lo = anchor + np.floor_divide(np.minimum(lo_rc, old_lo) - anchor, n) * n
         new_hi = anchor - np.floor_divide(anchor - np.maximum(hi_rc, old_hi), n) * n
-        grid = np.zeros(tuple(new_hi - new_lo), dtype=np.uint8)
+        shape = tuple(int(k) for k in new_hi - new_lo)
+        if max(shape) > MAX_GRID_CELLS or shape[0] * shape[1] > MAX_GRID_AREA:
+            # what a MapUpdate may carry (a pose 9 km away once asked for 180k x 180k cells)
+            raise ValueError(f"pose: the map would grow to {shape[0]} x {shape[1]} cells "
+                             f"(at most {MAX_GRID_CELLS} a side, {MAX_GRID_AREA} in all)")
+        grid = np.zeros(shape, dtype=np.uint8)
         off = old_lo - new_lo
         grid[off[0]:off[0] + self.grid.shape[0], off[1]:off[1] + self.grid.shape[1]] = self.grid
         self.grid = grid

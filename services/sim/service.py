@@ -48,6 +48,7 @@ from hsgnav.contracts.messages import (
 )
 from hsgnav.contracts.registry import channel
 from hsgnav.errors import FormatError
+from hsgnav.paths import MAX_ID, is_plain_id
 from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, ServiceFault
 from hsgnav.runtime.service import Service
@@ -85,6 +86,11 @@ class SimConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
 
 
 def scene_path(scenes_dir: str | Path, scene_id: str) -> Path:
+    """The scene file of ``scene_id`` (an id from the wire: a plain name, never a path)."""
+    if not is_plain_id(scene_id):
+        shown = scene_id if len(scene_id) <= 40 else scene_id[:40] + "..."
+        raise SimFault(ErrorCode.BAD_REQUEST, f"scene id {shown!r} is not a plain name (at "
+                       f"most {MAX_ID} of A-Z a-z 0-9 . _ -)", "episode.scene_id")
     base = Path(scenes_dir)
     for name in (f"{scene_id}.scene.json", f"{scene_id}.json"):
         if (base / name).is_file():

@@ -74,6 +74,7 @@ SAMPLES: dict[str, m.Message] = {
     "service_info": m.ServiceInfo(name="sim", version="0.1.0", contract_major=1,
                                   config_digest="0123456789abcdef", started_at_ns=10**18,
                                   pid=42, robot="robot0", counters={"sim.step.requests": 3}),
+    "heartbeat": m.Heartbeat(service="mapper", pid=42, seq=7, handled=120, loop_lag_ms=3.5),
     "pose": POSE,
     "camera_info": CAMERA,
     "episode_spec": SPEC,

@@ -1,0 +1,114 @@
+"""Liveness (issue 26): heartbeats and the runner's watchdog (a SIGSTOPped service is
+named within seconds, a busy one is not), and one service restarted alone."""
+
+from __future__ import annotations
+
+import asyncio
+import os
+import signal
+import time
+
+from hsgnav.contracts.messages import Heartbeat
+from hsgnav.launcher import LocalLauncher
+from hsgnav.runner import wait_for_services
+from hsgnav.runtime.config import ZenohSettings
+from hsgnav.runtime.heartbeat import Watchdog
+from hsgnav.runtime.node import Node
+
+
+class _Sub:
+    def undeclare(self):
+        pass
+
+
+class _Task:
+    def cancel(self):
+        pass
+
+
+class _Node:
+    """Enough of a Node for the watchdog's arithmetic."""
+
+    def subscribe(self, channel):
+        return _Sub()
+
+    def spawn(self, coro):
+        coro.close()
+        return _Task()
+
+
+def test_the_watchdog_names_silence_and_a_blocked_loop_and_nothing_else():
+    dog = Watchdog(_Node(), ["sim", "mapper", "planner"], stale_s=5.0, loop_stuck_s=60.0)
+    t0 = dog.started
+    assert dog.stuck(t0 + 1.0) == {}                       # a grace of stale_s at start
+    beat = Heartbeat(service="sim", pid=1, seq=3, handled=10, loop_lag_ms=20.0)
+    dog.last["sim"] = (t0 + 2.0, beat)
+    dog.last["mapper"] = (t0 + 2.0, Heartbeat(service="mapper", pid=2, seq=3, handled=10,
+                                               loop_lag_ms=90_000.0))
+    stuck = dog.stuck(t0 + 6.0)
+    assert set(stuck) == {"mapper", "planner"}
+    assert "event loop blocked for 90 s" in stuck["mapper"]
+    assert "no heartbeat in 6.0 s" in stuck["planner"]
+    assert "no heartbeat for 5.5 s (last seq 3)" in dog.stuck(t0 + 7.5)["sim"]
+
+
+def test_a_sigstopped_service_is_named_within_seconds_and_again_alive_after_sigcont(
+        tmp_path):
+    launcher = LocalLauncher(["router", "sim"], data_dir=tmp_path)
+
+    async def main():
+        node = await Node.open(ZenohSettings(mode="client", connect=[launcher.endpoint()]),
+                               "robot0")
+        try:
+            await wait_for_services(node, ["sim"], 60.0)
+            dog = Watchdog(node, ["sim"], stale_s=3.0)
+            await asyncio.sleep(2.5)
+            assert dog.stuck() == {}
+            first = dog.last["sim"][1]
+            assert first.service == "sim" and first.pid == launcher.processes["sim"].pid
+            os.kill(first.pid, signal.SIGSTOP)
+            stopped = time.monotonic()
+            while not dog.stuck():
+                await asyncio.sleep(0.2)
+                assert time.monotonic() - stopped < 8.0, "not noticed within 8 s"
+            assert "no heartbeat for" in dog.stuck()["sim"]
+            os.kill(first.pid, signal.SIGCONT)
+            await asyncio.sleep(2.0)
+            assert dog.stuck() == {}
+            assert dog.last["sim"][1].seq > first.seq
+            dog.close()
+        finally:
+            await node.close()
+
+    with launcher:
+        asyncio.run(main())
+
+
+def test_one_service_restarts_alone_and_rejoins_the_same_router(tmp_path):
+    launcher = LocalLauncher(["router", "sim", "mapper"], data_dir=tmp_path)
+
+    async def alive(node, want: set[str]) -> None:
+        deadline = time.monotonic() + 60.0
+        while set(await node.alive_services(timeout_s=1.0)) != want:
+            assert time.monotonic() < deadline, "services did not come back"
+            await asyncio.sleep(0.2)
+
+    async def main():
+        node = await Node.open(ZenohSettings(mode="client", connect=[launcher.endpoint()]),
+                               "robot0")
+        try:
+            await alive(node, {"sim", "mapper"})
+            before = {n: p.pid for n, p in launcher.processes.items()}
+            launcher.processes["mapper"].kill()
+            launcher.processes["mapper"].wait()
+            assert launcher.dead() == {"mapper": -signal.SIGKILL}
+            launcher.restart("mapper")
+            await alive(node, {"sim", "mapper"})
+            after = {n: p.pid for n, p in launcher.processes.items()}
+            assert after["router"] == before["router"] and after["sim"] == before["sim"]
+            assert after["mapper"] != before["mapper"] and launcher.dead() == {}
+        finally:
+            await node.close()
+
+    with launcher:
+        asyncio.run(main())
