@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import importlib.metadata
 import json
 import logging
@@ -59,7 +60,8 @@ log = logging.getLogger(__name__)
 PROCESS_ENV = {"sim": "SIM", "mapper": "MAPPER", "hsg": "HSG", "planner": "PLANNER",
                "vlm_gateway": "VLM_GATEWAY"}
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
-MAX_RESTARTS = 3
+MAX_RESTARTS = 3   # pipeline restarts in a row without an episode finished in between
+RERUNS = 2         # times one episode is run again after a fault cut it short
 
 
 def code_version() -> str | None:
@@ -329,11 +331,16 @@ def _trouble(pipeline: Pipeline, watchdog) -> str | None:
 async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: dict[str, str],
                   max_steps: int, wait_s: float, on_result,
                   counters: dict[str, dict[str, int]] | None = None) -> list:
-    """Run ``episodes`` on ``pipeline``, restarting it when a process dies or stops
-    beating (:class:`~hsgnav.runtime.heartbeat.Watchdog`: a SIGSTOPped or hung service is
-    noticed within seconds, not at the episode timeout); the episode it was on is reported
-    with why (``--resume`` runs it again); the services' counters of each start are added
-    to ``counters``."""
+    """Run ``episodes`` on ``pipeline``; the services' counters of each start are added to
+    ``counters``.
+
+    When a process dies or stops beating (:class:`~hsgnav.runtime.heartbeat.Watchdog`: a
+    SIGSTOPped or hung service is noticed within seconds, not at the episode timeout), the
+    pipeline is restarted and the episode it was on is run again from its start, so it
+    ends as it would have without the fault (episodes are deterministic; its line says
+    what interrupted it). An episode interrupted more than :data:`RERUNS` times is
+    reported with the fault; a pipeline that fails :data:`MAX_RESTARTS` times in a row,
+    without finishing an episode in between, ends the run."""
     from hsgnav.runner import EpisodeResult, Runner, wait_for_services
     from hsgnav.runtime.config import ServiceConfig, load_config
     from hsgnav.runtime.heartbeat import Watchdog
@@ -341,37 +348,52 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
 
     results = []
     queue = list(episodes)
+    interrupted: dict[str, list[str]] = {}   # episode id -> what cut its attempts short
+    in_a_row = 0
     while queue:
         env = {**os.environ, **client_env, "HSGNAV_ROBOT": pipeline.robot}
         config = load_config(ServiceConfig, "runner", environ=env)
         node = await Node.open(config.zenoh, config.robot)
+        death = None
         try:
-            try:
-                await wait_for_services(node, pipeline.spec.services, wait_s)
-            except TimeoutError as exc:
+            up = asyncio.ensure_future(wait_for_services(node, pipeline.spec.services, wait_s))
+            while not up.done() and not (death := pipeline.dead()):
+                await asyncio.wait({up}, timeout=1.0)
+            if death:            # a process died while the pipeline was coming up
+                up.cancel()
+            elif up.exception() is not None:
                 raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
-                                   f"{exc}; {pipeline.dead() or 'no process exited'} "
-                                   f"(logs in {pipeline.launcher.log_dir})") from None
+                                   f"{up.exception()}; no process exited "
+                                   f"(logs in {pipeline.launcher.log_dir})")
             runner = Runner(node, max_steps=max_steps,
                             collect_maps="mapper" in pipeline.spec.services)
             watchdog = Watchdog(node, pipeline.spec.services)
-
-            while queue:
+            while queue and not death:
                 episode = queue[0]
                 task = asyncio.ensure_future(runner.run_one(episode))
+                result = None
                 while not task.done():
                     await asyncio.wait({task}, timeout=1.0)
                     death = _trouble(pipeline, watchdog)
                     if death and not task.done():
                         task.cancel()
-                        result = EpisodeResult(episode, None, death, 0.0)
+                        why = interrupted.setdefault(episode.episode_id, [])
+                        why.append(death)
+                        if len(why) > RERUNS:
+                            result = EpisodeResult(episode, None,
+                                                   f"{death} ({RERUNS} reruns already)", 0.0)
                         break
                 else:
                     result = task.result()
-                queue.pop(0)
-                results.append(result)
-                on_result(result)
-                death = _trouble(pipeline, watchdog)
+                if result is not None:
+                    result = dataclasses.replace(result, interrupted=tuple(
+                        interrupted.get(episode.episode_id, ())))
+                    queue.pop(0)
+                    results.append(result)
+                    on_result(result)
+                    if result.metrics is not None:
+                        in_a_row = 0
+                    death = death or _trouble(pipeline, watchdog)
                 if death:
                     break
             watchdog.close()
@@ -380,12 +402,15 @@ async def _worker(pipeline: Pipeline, episodes: list[Episode], *, client_env: di
         finally:
             await node.close()
         if queue:
-            if pipeline.starts > MAX_RESTARTS:
+            in_a_row += 1
+            if in_a_row > MAX_RESTARTS:
                 raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
-                                   f"{death}, {MAX_RESTARTS} restarts already "
+                                   f"{death}, {MAX_RESTARTS} restarts in a row already "
                                    f"(logs in {pipeline.launcher.log_dir})")
-            log.error("run %s worker %d: %s; restarting it", pipeline.spec.name,
-                      pipeline.worker, death)
+            log.error("run %s worker %d: %s; restarting it%s", pipeline.spec.name,
+                      pipeline.worker, death,
+                      f" and running {queue[0].episode_id} again"
+                      if queue[0].episode_id in interrupted else "")
             pipeline.stop()
             await asyncio.to_thread(pipeline.start)
     return results

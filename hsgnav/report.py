@@ -141,6 +141,8 @@ def result_line(agent: str, r: EpisodeResult) -> str:
         line["commit"] = r.commit
     if r.planner is not None:
         line["planner"] = msgspec.to_builtins(r.planner)
+    if r.interrupted:
+        line["interrupted"] = list(r.interrupted)
     return json.dumps(line, sort_keys=True) + "\n"
 
 
@@ -179,10 +181,10 @@ def read_result_lines(path: str | Path, episodes: Sequence[Episode],
                        if line.get("planner") is not None else None)
         except (ValueError, KeyError, TypeError, msgspec.ValidationError):
             continue
-        done[episode.episode_id] = EpisodeResult(episode, metrics, None,
-                                                 float(line.get("wall_s", 0.0)),
-                                                 commit=line_commit(line, commit),
-                                                 planner=planner)
+        done[episode.episode_id] = EpisodeResult(
+            episode, metrics, None, float(line.get("wall_s", 0.0)),
+            commit=line_commit(line, commit), planner=planner,
+            interrupted=tuple(str(w) for w in line.get("interrupted") or ()))
     if unreadable:
         log.warning("%s: %d unreadable line(s) skipped (line %s); their episodes run again",
                     path, len(unreadable), ", ".join(map(str, unreadable[:10])))

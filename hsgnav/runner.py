@@ -42,6 +42,9 @@ class EpisodeResult:
     # --resume'd run can hold episodes of several commits
     commit: str | None = None
     planner: PlannerSummary | None = None   # planner/@rpc/summary; None: not answered
+    # what cut earlier attempts of this episode short (a service that died or stopped
+    # beating); the evaluation ran it again from its start (hsgnav.evaluation._worker)
+    interrupted: tuple[str, ...] = ()
 
 
 def episode_spec(episode: Episode) -> EpisodeSpec:

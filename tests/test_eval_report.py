@@ -407,3 +407,24 @@ def test_a_truncated_or_undecodable_line_is_reported_and_the_rest_kept(tmp_path,
     assert read_result_lines(path, episodes) == {}   # no crash (these lines are another
     #                                                  episode file's), the rest reported
     assert "2 unreadable line(s) skipped (line 3, 4)" in caplog.text
+
+
+def test_what_interrupted_an_episode_is_kept_on_its_line_and_read_back(tmp_path):
+    """issue 26: an episode run again after a service died says so on its line, and a
+    --resume keeps that."""
+    from hsgnav.episodes.model import Episode
+    from hsgnav.report import read_result_lines, result_line
+    from hsgnav.runner import EpisodeResult
+    from tests.golden.samples import SAMPLES
+
+    episode = Episode(episode_id="e0", scene_id="two_rooms", task="objectnav",
+                      start_position=(0.0, 0.0), start_yaw_rad=0.0, object_category="bed",
+                      goal_object_ids=("o1",))
+    result = EpisodeResult(episode, SAMPLES["episode_metrics"], None, 3.0,
+                           interrupted=("mapper exited (-9)",))
+    line = result_line("fbe", result)
+    assert '"interrupted": ["mapper exited (-9)"]' in line
+    assert "interrupted" not in result_line("fbe", EpisodeResult(episode, None, "x", 1.0))
+    path = tmp_path / "episodes.jsonl"
+    path.write_text(line)
+    assert read_result_lines(path, [episode])["e0"].interrupted == ("mapper exited (-9)",)
