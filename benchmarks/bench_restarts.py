@@ -2,8 +2,9 @@
 one without (issue 26 point 4).
 
 Two ``hsgnav eval`` runs of the same demo episodes and agent, one after the other: a clean
-one, and one where, ``--after-s`` seconds into episode k, this script sends the k-th fault
-of ``--faults`` to that service's process (a descendant of the eval): ``sim``, ``mapper``,
+one, and one where this script sends each fault of ``--faults`` in turn, ``--after-s``
+seconds into the next episode still running by then, to that service's process (a
+descendant of the eval): ``sim``, ``mapper``,
 ``hsg``, ``planner``, ``vlm_gateway`` are SIGKILLed; ``mapper:stop`` is SIGSTOPped (the
 watchdog must notice that it stopped beating, kill it and restart). The evaluation
 restarts the worker's pipeline and runs the interrupted episode again from its start.
@@ -84,26 +85,30 @@ def running(run_dir: Path) -> int:
 
 def inject(proc: subprocess.Popen, run_dir: Path, faults: list[str], after_s: float,
            log: list[dict]) -> None:
-    """``after_s`` into episode k (k episodes finished, a k+1-th begun), fault k."""
+    """Each fault in turn, ``after_s`` into the next episode still running by then (one
+    that ends sooner passes the fault on to the next)."""
     partial = run_dir / "episodes.partial.jsonl"
-    for k, fault in enumerate(faults):
-        while lines(partial) < k:
-            if proc.poll() is not None:
-                return
-            time.sleep(0.1)
+    pending = list(faults)
+    while pending:
+        k = lines(partial)
         begun, since = running(run_dir), time.monotonic()
         while running(run_dir) <= begun and (k == 0 or time.monotonic() - since < 2.0):
             if proc.poll() is not None:
                 return
-            time.sleep(0.1)
+            time.sleep(0.05)
         time.sleep(after_s)
+        if lines(partial) != k:          # it ended first: the fault waits for the next
+            continue
+        fault = pending.pop(0)
         service, _, how = fault.partition(":")
         pid = service_pid(proc.pid, service)
-        if pid is None or lines(partial) != k:
+        if pid is None:
             log.append({"episode": k, "fault": fault, "sent": False})
             continue
         os.kill(pid, signal.SIGSTOP if how == "stop" else signal.SIGKILL)
         log.append({"episode": k, "fault": fault, "sent": True, "pid": pid})
+        while lines(partial) == k and proc.poll() is None:   # its rerun
+            time.sleep(0.1)
 
 
 def results(run_dir: Path) -> dict[str, dict]:
@@ -127,17 +132,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--agent", default="hsg")
     parser.add_argument("--max-steps", type=int, default=200)
     parser.add_argument("--faults", default=FAULTS)
-    parser.add_argument("--after-s", type=float, default=3.0)
+    parser.add_argument("--after-s", type=float, default=1.5)
+    parser.add_argument("--episodes", type=int, default=10,
+                        help="demo episodes (5 houses x 2; more than faults: a short "
+                             "episode passes its fault on)")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
     faults = args.faults.split(",")
     out = Path(args.out or tempfile.mkdtemp(prefix="restarts-"))
     data = out / "data"
-    prepare_demo(data)
+    prepare_demo(data, houses=(args.episodes + 1) // 2, per_house=2)
     env = {**os.environ, "HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
     timings = {}
     for name in ("clean", "faulted"):
-        argv_ = eval_argv(data, out / name, args.agent, len(faults), args.max_steps)
+        argv_ = eval_argv(data, out / name, args.agent, args.episodes, args.max_steps)
         start = time.monotonic()
         proc = subprocess.Popen(argv_, env=env, cwd=ROOT, stdout=subprocess.PIPE,
                                 stderr=subprocess.STDOUT, text=True)
@@ -156,7 +164,7 @@ def main(argv: list[str] | None = None) -> int:
     rows = ["| episode | fault sent | interrupted by (the eval's line) | metrics equal |",
             "|---|---|---|---|"]
     same = 0
-    for k, (eid, line) in enumerate(clean.items()):
+    for k, (eid, line) in enumerate(clean.items()):   # one worker: in the file's order
         other = faulted.get(eid, {})
         equal = line["metrics"] is not None and same_metrics(line["metrics"],
                                                              other.get("metrics"))
@@ -166,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         why = "; ".join(other.get("interrupted", [])) or "-"
         rows.append(f"| {eid} | {fault} | {why} | {'yes' if equal else 'NO'} |")
     text = (f"agent {args.agent}, {len(clean)} demo episodes, max {args.max_steps} steps, "
-            f"fault {args.after_s:.0f} s into episode k; clean run {timings['clean']:.0f} s, "
+            f"each fault {args.after_s:.1f} s into an episode; clean run {timings['clean']:.0f} s, "
             f"faulted run {timings['faulted']:.0f} s; {same} of {len(clean)} episodes with "
             "the same metrics\n\n" + "\n".join(rows) + "\n")
     (out / "restarts.md").write_text(text)
