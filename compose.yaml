@@ -11,6 +11,13 @@
 # local processes (see hsgnav/launcher.py); tests parse this file and do exactly that.
 name: hsgnav
 
+# Every service of the project's image builds it (Compose v2 would otherwise try to pull
+# hsgnav:0.1.0 from a registry for the services listed before the one that builds it).
+x-hsgnav-image: &hsgnav-image
+  build: .
+  image: hsgnav:0.1.0
+  pull_policy: build
+
 x-hsgnav-env: &hsgnav-env
   HSGNAV_ROBOT: robot0
   HSGNAV_LOG_LEVEL: INFO
@@ -27,8 +34,7 @@ services:
     ports: ["127.0.0.1:7447:7447"]   # loopback only; another host: docs/SECURITY.md
 
   sim:
-    build: .
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     command: ["hsgnav", "sim"]
     environment:
       <<: *hsgnav-env
@@ -37,7 +43,7 @@ services:
     depends_on: [router]
 
   mapper:
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     command: ["hsgnav", "mapper"]
     environment:
       <<: *hsgnav-env
@@ -45,7 +51,7 @@ services:
     depends_on: [router, sim]
 
   hsg:
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     command: ["hsgnav", "hsg"]
     environment:
       <<: *hsgnav-env
@@ -54,7 +60,7 @@ services:
     depends_on: [router, mapper, vlm_gateway]
 
   planner:
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     command: ["hsgnav", "planner"]
     environment:
       <<: *hsgnav-env
@@ -62,7 +68,7 @@ services:
     depends_on: [router, sim, mapper, hsg]
 
   vlm_gateway:
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     command: ["hsgnav", "vlm-gateway"]
     environment:
       <<: *hsgnav-env
@@ -102,7 +108,7 @@ services:
           devices: [{driver: nvidia, count: all, capabilities: [gpu]}]
 
   runner:
-    image: hsgnav:0.1.0
+    <<: *hsgnav-image
     # Generates the demo houses and episodes into /data if missing, then runs them.
     command: ["hsgnav", "run", "--data", "/data", "--prepare-demo", "--agent", "${AGENT:-hsg}"]
     environment:

@@ -19,6 +19,7 @@ import argparse
 import asyncio
 import json
 import logging
+import os
 import re
 import sys
 import time
@@ -384,17 +385,20 @@ LAUNCH_RESTARTS = 3   # a service that dies more often stops the launch
 
 
 def cmd_launch(args: argparse.Namespace) -> int:
-    from hsgnav.launcher import LocalLauncher
+    from hsgnav.launcher import LocalLauncher, write_launch_file
 
     names = args.services or ["router", "sim", "mapper", "hsg", "planner", "vlm_gateway"]
     try:
-        launcher = LocalLauncher(names, data_dir=args.data, secure=args.secure)
+        launcher = LocalLauncher(names, data_dir=args.data, secure=args.secure,
+                                 router_port=args.port)
     except ValueError as exc:
         print(f"hsgnav launch: {exc}", file=sys.stderr)
         return 2
     launcher.start()
-    print(f"started {', '.join(names)}; zenoh endpoint {launcher.endpoint()}; "
-          f"logs in {launcher.log_dir}; Ctrl-C stops")
+    write_launch_file(launcher, Path(args.launch_file))
+    print(f"started {', '.join(names)}; zenoh endpoint {launcher.endpoint()} (written to "
+          f"{args.launch_file}: a bare `hsgnav info` finds it); logs in {launcher.log_dir}; "
+          "Ctrl-C stops")
     if args.secure:
         print("join it as the runner with: " + " ".join(
             f"{k}='{v}'" for k, v in launcher.client_env().items()))
@@ -416,6 +420,7 @@ def cmd_launch(args: argparse.Namespace) -> int:
         pass
     finally:
         print(launcher.stop())
+        Path(args.launch_file).unlink(missing_ok=True)
     return 0
 
 
@@ -424,14 +429,25 @@ def cmd_info(args: argparse.Namespace) -> int:
 
     from hsgnav.contracts.messages import InfoRequest
     from hsgnav.contracts.registry import info_channel
+    from hsgnav.launcher import read_launch_file
     from hsgnav.runtime.config import ServiceConfig, load_config
     from hsgnav.runtime.node import Node, RpcError
 
-    async def main() -> None:
-        config = load_config(ServiceConfig, "runner")
+    environ = dict(os.environ)
+    where = "HSGNAV_ZENOH__CONNECT" if "HSGNAV_ZENOH__CONNECT" in environ else "Zenoh's default"
+    launch = None if "HSGNAV_ZENOH__CONNECT" in environ else \
+        read_launch_file(Path(args.launch_file))
+    if launch is not None:
+        environ.update(launch["client_env"])
+        where = f"{args.launch_file} (hsgnav launch, pid {launch['pid']})"
+        print(f"hsgnav info: joining {launch['endpoint']} from {where}", file=sys.stderr)
+
+    async def main() -> int:
+        config = load_config(ServiceConfig, "runner", environ=environ)
         node = await Node.open(config.zenoh, config.robot)
         try:
-            for name in await node.alive_services():
+            names = await node.alive_services()
+            for name in names:
                 try:
                     info = await node.request(info_channel(name), InfoRequest(), 5.0)
                     print(json.dumps(msgspec.to_builtins(info)))
@@ -439,9 +455,14 @@ def cmd_info(args: argparse.Namespace) -> int:
                     print(f"{name}: {exc}")
         finally:
             await node.close()
+        if not names:
+            print(f"hsgnav info: no service of robot '{config.robot}' answered "
+                  f"(endpoint from {where}: {config.zenoh.connect or 'none'}; start them "
+                  "with `hsgnav launch`)", file=sys.stderr)
+            return 1
+        return 0
 
-    asyncio.run(main())
-    return 0
+    return asyncio.run(main())
 
 
 def cmd_service(args: argparse.Namespace) -> int:
@@ -627,6 +648,10 @@ def build_parser() -> argparse.ArgumentParser:
     launch = sub.add_parser("launch", help="run compose services as local processes")
     launch.add_argument("services", nargs="*")
     launch.add_argument("--data", default="data")
+    launch.add_argument("--port", type=int, default=None,
+                        help="the router's port on 127.0.0.1 (default: a free one)")
+    launch.add_argument("--launch-file", default="runs/launch.json",
+                        help="where to write how to join this launch (default: %(default)s)")
     launch.add_argument("--secure", metavar="DIR", default=None,
                         help="a `hsgnav secure init` folder: TLS, passwords, the ACL")
     launch.set_defaults(func=cmd_launch)
@@ -662,6 +687,9 @@ def build_parser() -> argparse.ArgumentParser:
     sexp.set_defaults(func=cmd_secure_export)
 
     info = sub.add_parser("info", help="@rpc/info of every live service")
+    info.add_argument("--launch-file", default="runs/launch.json",
+                      help="a running `hsgnav launch`'s file, used unless "
+                           "HSGNAV_ZENOH__CONNECT is set (default: %(default)s)")
     info.set_defaults(func=cmd_info)
     return parser
 

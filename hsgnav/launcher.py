@@ -143,7 +143,8 @@ class Rewriter:
 def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
                  extra_env: dict[str, str] | None = None,
                  rewriter: Rewriter | None = None,
-                 secure: Path | None = None) -> tuple[list[LaunchSpec], Rewriter]:
+                 secure: Path | None = None,
+                 router_port: int | None = None) -> tuple[list[LaunchSpec], Rewriter]:
     services = compose["services"]
     unknown = [n for n in names if n not in services]
     if unknown:
@@ -156,6 +157,8 @@ def launch_specs(compose: dict[str, Any], names: list[str], *, data_dir: Path,
                 mounts[volume.split(":")[1]] = data_dir
     rewriter = rewriter or Rewriter(set(services), mounts,
                                     scheme="tls" if secure else "tcp")
+    if router_port is not None:
+        rewriter.ports["7447"] = router_port
     specs = []
     for name in names:
         service = services[name]
@@ -239,16 +242,18 @@ class LocalLauncher:
                  compose_path: str | Path | None = None, log_dir: str | Path | None = None,
                  extra_env: dict[str, str] | None = None,
                  rewriter: Rewriter | None = None,
-                 secure: str | Path | None = None) -> None:
+                 secure: str | Path | None = None,
+                 router_port: int | None = None) -> None:
         """``rewriter``: another launch's, to join the router it started (its ports);
-        ``secure``: a ``hsgnav secure init`` folder."""
+        ``secure``: a ``hsgnav secure init`` folder; ``router_port``: the router's port on
+        127.0.0.1 (default: a free one)."""
         self.compose_path = Path(compose_path or default_compose_path())
         self.compose = load_compose(self.compose_path)
         self.data_dir = Path(data_dir).resolve()
         self.secure = Path(secure).resolve() if secure else None
         self.specs, self.rewriter = launch_specs(self.compose, names, data_dir=self.data_dir,
                                                  extra_env=extra_env, rewriter=rewriter,
-                                                 secure=self.secure)
+                                                 secure=self.secure, router_port=router_port)
         self.log_dir = Path(log_dir) if log_dir else self.data_dir / "logs"
         self.processes: dict[str, subprocess.Popen] = {}
 
@@ -332,3 +337,32 @@ class LocalLauncher:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+LAUNCH_FILE = Path("runs") / "launch.json"   # where `hsgnav launch` says how to join it
+
+
+def write_launch_file(launcher: LocalLauncher, path: Path = LAUNCH_FILE) -> None:
+    """What a process needs to join this launch (read by a bare ``hsgnav info``)."""
+    import json
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    env = launcher.client_env()
+    robot = next((s.env.get("HSGNAV_ROBOT") for s in launcher.specs if s.name != "router"),
+                 None)
+    if robot:
+        env["HSGNAV_ROBOT"] = robot
+    path.write_text(json.dumps({"pid": os.getpid(), "endpoint": launcher.endpoint(),
+                                "client_env": env}, indent=1) + "\n", encoding="utf-8")
+
+
+def read_launch_file(path: Path = LAUNCH_FILE) -> dict | None:
+    """The launch ``path`` describes, if that launch still runs; else None."""
+    import json
+
+    try:
+        launch = json.loads(path.read_text(encoding="utf-8"))
+        os.kill(int(launch["pid"]), 0)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return launch

@@ -151,3 +151,16 @@ def test_a_launched_process_ends_when_its_launcher_is_killed(tmp_path):
         time.sleep(0.05)
     os.kill(child, signal.SIGKILL)
     raise AssertionError("the child outlived its killed launcher")
+
+
+def test_every_service_of_the_projects_image_builds_it_and_ports_stay_on_loopback():
+    """issue 27: Compose v2 may try to pull hsgnav:0.1.0 before building it; issue 26:
+    nothing is published beyond loopback unless asked."""
+    services = load_compose(default_compose_path())["services"]
+    ours = {n: s for n, s in services.items() if str(s.get("image", "")).startswith("hsgnav")}
+    assert len(ours) >= 6
+    for name, service in ours.items():
+        assert service.get("build") == "." and service.get("pull_policy") == "build", name
+    for name, service in services.items():
+        for port in service.get("ports", []):
+            assert str(port).startswith("127.0.0.1:"), (name, port)

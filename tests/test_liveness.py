@@ -112,3 +112,37 @@ def test_one_service_restarts_alone_and_rejoins_the_same_router(tmp_path):
 
     with launcher:
         asyncio.run(main())
+
+
+def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_path):
+    """issue 27: `hsgnav launch` writes how to join it; `hsgnav info` reads that."""
+    import subprocess
+    import sys
+
+    from hsgnav.launcher import free_port, read_launch_file, wait_port
+
+    launch_file = tmp_path / "launch.json"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("HSGNAV_ZENOH__")}
+    port = free_port()
+    launch = subprocess.Popen([sys.executable, "-m", "hsgnav", "launch", "router", "sim",
+                               "--port", str(port), "--launch-file", str(launch_file),
+                               "--data", str(tmp_path)], env=env, stdout=subprocess.PIPE,
+                              stderr=subprocess.STDOUT, text=True)
+    info = [sys.executable, "-m", "hsgnav", "info", "--launch-file", str(launch_file)]
+    try:
+        wait_port(port, 30.0)
+        deadline = time.monotonic() + 60.0
+        while True:
+            out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
+            if out.returncode == 0 or time.monotonic() > deadline:
+                break
+            time.sleep(0.5)
+        assert out.returncode == 0, out.stderr
+        assert '"name": "sim"' in out.stdout
+        assert f"tcp/127.0.0.1:{port}" in out.stderr and "hsgnav launch, pid" in out.stderr
+    finally:
+        launch.send_signal(signal.SIGINT)
+        launch.wait(timeout=30)
+    assert read_launch_file(launch_file) is None and not launch_file.exists()
+    out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
+    assert out.returncode == 1 and "no service of robot 'robot0' answered" in out.stderr
