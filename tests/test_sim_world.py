@@ -294,3 +294,14 @@ def test_egl_frames_match_the_cpu_renderer_and_repeat_exactly():
     assert (first.instance_id == ref.instance_id).mean() > 0.995
     both = (first.depth_m > 0) & (ref.depth_m > 0)
     assert np.abs(first.depth_m[both] - ref.depth_m[both]).max() < 0.02
+
+
+def test_loading_the_sim_prints_no_pybullet_banner():
+    """issue 27: every process that loaded pybullet printed "pybullet build time ..."."""
+    import subprocess
+    import sys
+
+    out = subprocess.run([sys.executable, "-c", "import services.sim.world"],
+                         capture_output=True, text=True, timeout=60,
+                         cwd=Path(__file__).resolve().parents[1])
+    assert out.returncode == 0 and out.stdout == "" and "pybullet" not in out.stderr

@@ -37,11 +37,35 @@ from typing import Any
 
 import cv2
 import numpy as np
-import pybullet as p
 
 from hsgnav.scene.model import Part, Scene, SceneObject
 from services.sim import meshes
 from services.sim.camera import CameraProfile
+
+
+def _quiet_import_pybullet():
+    """pybullet, imported with its "pybullet build time" banner (a C print to stderr in
+    every process that loads it; issue 27) sent to /dev/null."""
+    import contextlib
+    import ctypes
+    import os
+    import sys
+
+    sys.stderr.flush()
+    saved, devnull = os.dup(2), os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        import pybullet
+    finally:
+        with contextlib.suppress(OSError, AttributeError):   # C's buffers, still to /dev/null
+            ctypes.CDLL(None).fflush(None)
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+    return pybullet
+
+
+p = _quiet_import_pybullet()
 
 RENDERERS = ("tiny", "egl")
 # pybullet's EGL plugin keeps one GL context per process: closing one of two live EGL
