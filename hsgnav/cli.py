@@ -521,6 +521,18 @@ def cmd_secure_init(args: argparse.Namespace) -> int:
 
 # --- parser -------------------------------------------------------------------------------
 
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer >= 1 (argparse says which option, and exits 2)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got '{text}'") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     from hsgnav.scene.families import FAMILIES
 
@@ -535,7 +547,7 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--houses", type=int, default=DEMO_HOUSES)
     demo.add_argument("--per-house", type=int, default=DEMO_EPISODES_PER_HOUSE)
     demo.add_argument("--seed", type=int, default=DEMO_SEED)
-    demo.add_argument("--max-steps", type=int, default=500)
+    demo.add_argument("--max-steps", type=positive_int, default=500)
     demo.add_argument("--agents", nargs="+", default=["hsg", "fbe", "oracle"],
                       choices=sorted(AGENTS))
     demo.set_defaults(func=cmd_demo)
@@ -554,7 +566,7 @@ def build_parser() -> argparse.ArgumentParser:
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(
         dest="scenes_command", required=True)
     gen = scenes.add_parser("generate", help="seeded furnished houses (hsgnav-scene/1)")
-    gen.add_argument("--count", type=int, required=True)
+    gen.add_argument("--count", type=positive_int, required=True)
     gen.add_argument("--seed", type=int, required=True)
     gen.add_argument("--out", required=True)
     gen.add_argument("--prefix", default="house")
@@ -594,7 +606,7 @@ def build_parser() -> argparse.ArgumentParser:
                       help="objectnav (default: every instance of a category is a goal) or "
                       "textnav (one described instance of a category the house holds at "
                       "least twice; d0 to it alone)")
-    egen.add_argument("--per-scene", type=int, default=10)
+    egen.add_argument("--per-scene", type=positive_int, default=10)
     egen.add_argument("--seed", type=int, default=0)
     egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")
     egen.add_argument("--min-d0-m", type=float, metavar="M",
@@ -620,13 +632,13 @@ def build_parser() -> argparse.ArgumentParser:
                     help="a run of this agent with its defaults (repeatable)")
     ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy", "realistic"],
                     help="noise profile of the simulated detector (agents with a mapper)")
-    ev.add_argument("--workers", type=int, default=1,
+    ev.add_argument("--workers", type=positive_int, default=1,
                     help="parallel pipelines per run, each under its own robot key")
     ev.add_argument("--out", default="runs/eval")
-    ev.add_argument("--limit", type=int)
+    ev.add_argument("--limit", type=positive_int)
     ev.add_argument("--episode-id", action="append", help="run only these (repeatable)")
     ev.add_argument("--long-only", action="store_true", help="only episodes with d0 > 10 m")
-    ev.add_argument("--max-steps", type=int, default=500)
+    ev.add_argument("--max-steps", type=positive_int, default=500)
     ev.add_argument("--no-progress", action="store_true")
     ev.add_argument("--no-pictures", action="store_true", help="no per-episode pictures")
     ev.add_argument("--no-report", action="store_true", help="no OUT/report.md at the end")
@@ -640,8 +652,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--prepare-demo", action="store_true")
     run.add_argument("--agent", default="oracle", choices=sorted(AGENTS),
                      help="the agent the running planner uses (decides what to wait for)")
-    run.add_argument("--limit", type=int)
-    run.add_argument("--max-steps", type=int, default=500)
+    run.add_argument("--limit", type=positive_int)
+    run.add_argument("--max-steps", type=positive_int, default=500)
     run.add_argument("--wait-s", type=float, default=120.0)
     run.set_defaults(func=cmd_run)
 

@@ -253,3 +253,19 @@ def test_a_resume_with_a_smaller_limit_sets_the_rest_aside_and_loses_nothing(
     assert main([*args, "--resume"]) == 0
     assert "2 of 2 episodes kept" in capsys.readouterr().out
     assert len((run_dir / "episodes.jsonl").read_text().splitlines()) == 2
+
+
+@pytest.mark.parametrize("argv, option", [
+    (["eval", "--workers", "0", "--episodes", "e", "--scenes", "s"], "--workers"),
+    (["eval", "--workers", "-1", "--episodes", "e", "--scenes", "s"], "--workers"),
+    (["scenes", "generate", "--count", "0", "--out", "x"], "--count"),
+    (["episodes", "generate", "--per-scene", "0", "--scenes", "s", "--out", "x"],
+     "--per-scene"),
+    (["eval", "--limit", "0", "--episodes", "e", "--scenes", "s"], "--limit"),
+])
+def test_a_count_below_one_is_refused_before_anything_starts(argv, option, capsys):
+    """issue 27: --workers 0 and -1 ran one worker, --count 0 wrote nothing with exit 0."""
+    with pytest.raises(SystemExit) as exit_:
+        main(argv)
+    assert exit_.value.code == 2
+    assert f"argument {option}: must be at least 1" in capsys.readouterr().err
