@@ -47,3 +47,18 @@ def test_digest_changes_with_the_config():
     b = load_config(ServiceConfig, "runner", None, {"HSGNAV_ROBOT": "other"})
     assert config_digest(a) == config_digest(load_config(ServiceConfig, "runner", None, {}))
     assert config_digest(a) != config_digest(b)
+
+
+def test_a_service_run_alone_with_an_unknown_key_says_so_in_one_line():
+    """issue 27: an unknown HSGNAV_SIM__ key gave a 20-line traceback."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    out = subprocess.run([sys.executable, "-m", "hsgnav", "sim"], capture_output=True,
+                         text=True, timeout=60, cwd=Path(__file__).resolve().parents[1],
+                         env={**os.environ, "HSGNAV_SIM__WIDHT_PX": "3"})
+    assert out.returncode == 2
+    lines = [x for x in out.stderr.splitlines() if x.strip()]
+    assert len(lines) == 1 and "unknown field `widht_px`" in lines[0], out.stderr

@@ -13,6 +13,7 @@ import asyncio
 import logging
 import os
 import signal
+import sys
 import time
 from collections.abc import Sequence
 from typing import Generic, TypeVar
@@ -20,7 +21,7 @@ from typing import Generic, TypeVar
 import hsgnav
 from hsgnav.contracts.messages import InfoRequest, ServiceInfo
 from hsgnav.contracts.registry import info_channel
-from hsgnav.runtime.config import ServiceConfig, config_digest, load_config
+from hsgnav.runtime.config import ConfigError, ServiceConfig, config_digest, load_config
 from hsgnav.runtime.heartbeat import Beater
 from hsgnav.runtime.node import Node
 
@@ -112,7 +113,11 @@ def service_main(service_type: type[Service], config_type: type[C],
                                      description=service_type.__doc__)
     parser.add_argument("--config", help="YAML/JSON config file (environment overrides it)")
     args = parser.parse_args(argv)
-    config = load_config(config_type, service_type.name, args.config)
+    try:
+        config = load_config(config_type, service_type.name, args.config)
+    except ConfigError as exc:   # one line, no traceback (issue 27)
+        print(f"hsgnav {service_type.name}: {exc}", file=sys.stderr)
+        return 2
     configure_logging(config.log_level)
     asyncio.run(serve_forever(service_type(config)))
     return 0
