@@ -16,6 +16,17 @@ from hsgnav.scene.model import load_scene, save_scene
 # issue 25 adds files and fields, and moves no ObjectNav episode.
 QUICK_EPISODES_SHA256 = "aeb76546dae4dea409889e781f414b0ac59ded50f947a1477db76268a43dd377"
 QUICK_SCENES_SHA256 = "6943da47d9b34e05a546c0e964212afc889bc6af49f9cf4aa40efa97671ee4d0"
+# sha256 of every file of `bench make --quick` (path and bytes, in path order) at 63a1ccb:
+# a build gives these bytes on any machine (it was built twice per run before; the pin
+# says the same at half the time). A change that moves a file updates it, and says so.
+QUICK_BENCH_SHA256 = "7908fba44327dc3461067f9ce4eee97806ba492c5baca72a416676aa0aff6798"
+
+
+def _tree_sha256(root) -> str:
+    h = hashlib.sha256()
+    for path, data in _files(root).items():
+        h.update(path.encode() + b"\0" + data)
+    return h.hexdigest()
 
 
 def _files(root):
@@ -53,13 +64,12 @@ def _check_textnav(episodes, scenes_dir, per_house: int) -> None:
     assert same_category >= 0.7 and other_room >= 0.3
 
 
-@pytest.mark.timeout(300)   # built twice, with its TextNav set (issue 25)
-def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, capsys):
-    a, b = tmp_path / "a", tmp_path / "b"
+@pytest.mark.timeout(300)   # with its TextNav set (issue 25)
+def test_quick_bench_is_the_pinned_bytes_and_a_subset_of_families(tmp_path, capsys):
+    a = tmp_path / "a"
     assert cli.main(["bench", "make", "--quick", "--out", str(a)]) == 0
     assert "quick: 60 episodes in 12 houses" in capsys.readouterr().out
-    bench.make_bench(b, quick=True)
-    assert _files(a) == _files(b)  # byte for byte
+    assert _tree_sha256(a) == QUICK_BENCH_SHA256  # byte for byte, every file
     manifest = json.loads((a / "bench.json").read_text())
     assert manifest["families"] == {f: bench.QUICK_HOUSES for f in bench.FAMILY_HOUSES}
     assert manifest["sets"]["quick"]["max_steps"] == 500
@@ -83,10 +93,10 @@ def test_quick_bench_is_the_same_bytes_twice_and_a_subset_of_families(tmp_path, 
                    bench.QUICK_TEXTNAV_PER_HOUSE)
 
 
-@pytest.mark.timeout(450)   # two sets built, each with its TextNav set
+@pytest.mark.timeout(450)   # the dev set built, with its TextNav set
 def test_dev_set_is_the_quick_shape_in_other_houses(tmp_path, capsys, quick_houses):
     """``--dev``, the set to tune on: the quick set's shape, its own houses and seeds (that
-    a build gives the same bytes twice is the quick set's test: the same code)."""
+    a build gives the same bytes every time is the quick set's test: the same code)."""
     a, q = tmp_path / "a", tmp_path / "q"
     assert cli.main(["bench", "make", "--dev", "--out", str(a)]) == 0
     assert "dev: 60 episodes in 12 houses" in capsys.readouterr().out

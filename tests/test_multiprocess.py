@@ -44,14 +44,14 @@ def run_demo(data: Path, limit: int, secure: Path | None = None):
 def plain(tmp_path_factory):
     data = tmp_path_factory.mktemp("plain")
     prepare_demo(data)  # what the runner's --prepare-demo would do; reused as is
-    return data, *run_demo(data, 2)
+    return data, *run_demo(data, 1)   # episode transitions: test_cli, test_restarts
 
 
 def test_compose_services_run_demo_episodes_as_separate_processes(plain):
     tmp_path, proc, codes, stop_s = plain
     assert proc.returncode == 0, proc.stdout + proc.stderr
     rows = [line for line in proc.stdout.splitlines() if line.startswith("| demo_")]
-    assert len(rows) == 2 and not any("error" in row for row in rows), proc.stdout
+    assert len(rows) == 1 and not any("error" in row for row in rows), proc.stdout
     assert "| hsg " in proc.stdout          # compose's default agent: the paper's
     assert codes == {"sim": 0, "mapper": 0, "hsg": 0, "planner": 0, "vlm_gateway": 0,
                      "router": 0}
@@ -59,10 +59,10 @@ def test_compose_services_run_demo_episodes_as_separate_processes(plain):
     results = tmp_path / "results" / "hsg"
     lines = (results / "episodes.jsonl").read_text().splitlines()
     assert all(json.loads(line)["metrics"]["steps"] > 0 for line in lines)
-    assert len(list((results / "pictures").glob("*.png"))) == 2
-    # The scene graph followed both episodes, with captions from the gateway process.
+    assert len(list((results / "pictures").glob("*.png"))) == 1
+    # The scene graph followed the episode, with captions from the gateway process.
     graphs = sorted((tmp_path / "hsg").glob("*/state.msgpack"))
-    assert len(graphs) == 2 and all(p.with_name("graph.png").is_file() for p in graphs)
+    assert len(graphs) == 1 and all(p.with_name("graph.png").is_file() for p in graphs)
     graph = msgspec.convert(msgspec.msgpack.decode(graphs[0].read_bytes())["graph"],
                             SceneGraph)
     zones = [n for n in graph.nodes if n.layer == "zone"]
