@@ -337,6 +337,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return max(codes)
 
 
+def check_scenes(episodes, scenes_dir: Path) -> None:
+    """Every scene the episodes name is in ``scenes_dir`` and parses (FormatError naming
+    the file and field, FileNotFoundError naming what is missing)."""
+    from hsgnav.scene.model import load_scene
+    from services.sim.core import SimFault
+    from services.sim.service import scene_path
+
+    if not scenes_dir.is_dir():
+        raise FileNotFoundError(2, "no scenes folder", str(scenes_dir))
+    missing = []
+    for scene_id in dict.fromkeys(e.scene_id for e in episodes):
+        try:
+            load_scene(scene_path(scenes_dir, scene_id))
+        except SimFault:
+            missing.append(scene_id)
+    if missing:
+        shown = ", ".join(missing[:5]) + (f" and {len(missing) - 5} more" if len(missing) > 5
+                                          else "")
+        raise FileNotFoundError(2, f"no scene file for {shown}",
+                                str(scenes_dir / f"{missing[0]}.scene.json"))
+
+
 def cmd_eval(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
     from hsgnav.evaluation import RunSpecError, long_episodes, parse_run, run_matrix
@@ -351,6 +373,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if args.long_only:
         episodes = long_episodes(episodes)
     episodes = episodes[: args.limit]
+    check_scenes(episodes, Path(args.scenes))    # before any process starts
     texts = [*(args.agent or []), *(args.run or [])] or ["fbe"]
     try:
         runs = [parse_run(t, args.detector) for t in texts]
@@ -725,4 +748,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command not in SERVICE_COMMANDS:
         logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                             format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    return args.func(args)
+    from hsgnav.errors import FormatError
+    from hsgnav.runtime.config import ConfigError
+
+    try:
+        return args.func(args)
+    except (FormatError, ConfigError, FileNotFoundError) as exc:
+        # a bad or missing input file or setting: one line, exit 2, no traceback (issue 27)
+        what = f"{exc.strerror}: {exc.filename}" if isinstance(exc, FileNotFoundError) \
+            and exc.filename else str(exc)
+        print(f"hsgnav {args.command}: {what}", file=sys.stderr)
+        return 2

@@ -269,3 +269,35 @@ def test_a_count_below_one_is_refused_before_anything_starts(argv, option, capsy
         main(argv)
     assert exit_.value.code == 2
     assert f"argument {option}: must be at least 1" in capsys.readouterr().err
+
+
+def test_bad_input_files_are_one_line_and_exit_2_before_anything_starts(tmp_path, capsys):
+    """issue 27: a missing file, a scene the episodes name but the folder lacks, and a
+    field error in a scene gave tracebacks, or started every service first."""
+    scenes = tmp_path / "scenes"
+    scenes.mkdir()
+    shutil.copy(DATA / "two_rooms.scene.json", scenes)
+    episodes = json.loads((DATA / "two_rooms.episodes.json").read_text())
+    episodes["episodes"][0]["scene_id"] = "nowhere"
+    absent = tmp_path / "absent.json"
+    absent.write_text(json.dumps(episodes))
+    bad = tmp_path / "bad"
+    bad.mkdir()
+    scene = json.loads((DATA / "two_rooms.scene.json").read_text())
+    scene["wall_height_m"] = "tall"
+    (bad / "two_rooms.scene.json").write_text(json.dumps(scene))
+    ok_episodes = str(DATA / "two_rooms.episodes.json")
+    cases = [
+        (["eval", "--episodes", str(tmp_path / "none.json"), "--scenes", str(scenes)],
+         "No such file or directory"),
+        (["eval", "--episodes", str(absent), "--scenes", str(scenes)],
+         "no scene file for nowhere"),
+        (["eval", "--episodes", ok_episodes, "--scenes", str(tmp_path / "no")],
+         "no scenes folder"),
+        (["eval", "--episodes", ok_episodes, "--scenes", str(bad)], "field 'wall_height_m'"),
+        (["scenes", "show", str(tmp_path / "none.scene.json")], "No such file or directory"),
+    ]
+    for argv, says in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and says in err[0], (argv, err)
