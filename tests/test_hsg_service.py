@@ -404,3 +404,20 @@ def test_a_map_update_that_breaks_the_builder_is_dropped_and_the_service_goes_on
             await hsg.stop()
             await node.close()
     run(main())
+
+
+def test_recording_without_rerun_is_refused_when_the_configuration_loads(monkeypatch):
+    """issue 27: hsg.recording=true without rerun-sdk killed hsg at its first episode."""
+    import importlib.util
+
+    import pytest
+
+    from hsgnav.runtime.config import ConfigError, load_config
+    from services.hsg.service import HsgConfig
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "rerun" else real(name, *a))
+    with pytest.raises(ConfigError, match="recording: needs the rerun-sdk package"):
+        load_config(HsgConfig, "hsg", environ={"HSGNAV_HSG__RECORDING": "true"})
+    assert load_config(HsgConfig, "hsg", environ={}).recording is False

@@ -38,6 +38,7 @@ past step 0: episode uids repeat across runs of the sim, and a run always starts
 from __future__ import annotations
 
 import asyncio
+import importlib.util
 import logging
 import time
 from pathlib import Path
@@ -106,6 +107,11 @@ class HsgConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
             raise ValueError("picture_every: must be >= 0")
         if self.embed_wait_s < 0 or self.gateway_deadline_s <= 0:
             raise ValueError("embed_wait_s / gateway_deadline_s: must be >= 0 / > 0")
+        if self.recording and importlib.util.find_spec("rerun") is None:
+            # refused when the configuration loads (before eval starts anything), not when
+            # the first episode opens its recording (issue 27: that killed hsg mid-run)
+            raise ValueError("recording: needs the rerun-sdk package (pip install -e "
+                             "'.[viz]', or ./dev test installs it)")
 
     def settings(self) -> HsgSettings:
         return HsgSettings(partition_cell_m=self.partition_cell_m, narrow_m=self.narrow_m,
