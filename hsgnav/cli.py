@@ -567,12 +567,16 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="hsg, fbe and the oracle on ObjectNav episodes over "
                                        "Zenoh")
     demo.add_argument("--data", default="runs/demo", help="working folder (default %(default)s)")
-    demo.add_argument("--houses", type=int, default=DEMO_HOUSES)
-    demo.add_argument("--per-house", type=int, default=DEMO_EPISODES_PER_HOUSE)
-    demo.add_argument("--seed", type=int, default=DEMO_SEED)
-    demo.add_argument("--max-steps", type=positive_int, default=500)
+    demo.add_argument("--houses", type=positive_int, default=DEMO_HOUSES,
+                      help="demo houses generated (default %(default)s)")
+    demo.add_argument("--per-house", type=positive_int, default=DEMO_EPISODES_PER_HOUSE,
+                      help="episodes per house (default %(default)s)")
+    demo.add_argument("--seed", type=int, default=DEMO_SEED,
+                      help="seed of the houses and episodes (default %(default)s)")
+    demo.add_argument("--max-steps", type=positive_int, default=500,
+                      help="steps an episode may take (default %(default)s)")
     demo.add_argument("--agents", nargs="+", default=["hsg", "fbe", "oracle"],
-                      choices=sorted(AGENTS))
+                      choices=sorted(AGENTS), help="agents run (default: hsg fbe oracle)")
     demo.set_defaults(func=cmd_demo)
 
     bench = sub.add_parser("bench", help="the benchmark's houses and episodes").add_subparsers(
@@ -589,10 +593,11 @@ def build_parser() -> argparse.ArgumentParser:
     scenes = sub.add_parser("scenes", help="generate or show houses").add_subparsers(
         dest="scenes_command", required=True)
     gen = scenes.add_parser("generate", help="seeded furnished houses (hsgnav-scene/1)")
-    gen.add_argument("--count", type=positive_int, required=True)
-    gen.add_argument("--seed", type=int, required=True)
-    gen.add_argument("--out", required=True)
-    gen.add_argument("--prefix", default="house")
+    gen.add_argument("--count", type=positive_int, required=True, help="houses to write")
+    gen.add_argument("--seed", type=int, required=True, help="the first house's seed")
+    gen.add_argument("--out", required=True, help="folder for the *.scene.json files")
+    gen.add_argument("--prefix", default="house",
+                     help="file and scene id prefix: PREFIX_0000 ... (default %(default)s)")
     gen.add_argument("--family", default="hallway", choices=FAMILIES,
                      help="house family (default %(default)s): hallway (rooms off a "
                      "hallway), wings (2-3 wings, 200-450 m2, joined by long corridors), "
@@ -629,8 +634,9 @@ def build_parser() -> argparse.ArgumentParser:
                       help="objectnav (default: every instance of a category is a goal) or "
                       "textnav (one described instance of a category the house holds at "
                       "least twice; d0 to it alone)")
-    egen.add_argument("--per-scene", type=positive_int, default=10)
-    egen.add_argument("--seed", type=int, default=0)
+    egen.add_argument("--per-scene", type=positive_int, default=10,
+                      help="episodes per house (default %(default)s)")
+    egen.add_argument("--seed", type=int, default=0, help="seed (default %(default)s)")
     egen.add_argument("--out", required=True, help="episodes file (.json or .json.gz)")
     egen.add_argument("--min-d0-m", type=float, metavar="M",
                       help="only starts at least M m (geodesic) from the target; default 1 "
@@ -645,24 +651,31 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Every run on the same episodes, each through its own "
                         "service processes (see hsgnav/evaluation.py); tables of all runs in "
                         "OUT/report.md.")
-    ev.add_argument("--episodes", required=True)
-    ev.add_argument("--scenes", required=True)
+    ev.add_argument("--episodes", required=True, help="episodes file (.json or .json.gz)")
+    ev.add_argument("--scenes", required=True, help="folder of the scenes they name")
     ev.add_argument("--run", action="append", metavar="[NAME=]AGENT[:KEY=VALUE,...]",
                     help="a run (repeatable), e.g. hsg, fbe, greedy-semantic, oracle, "
                     "h0=hsg:horizon=0, l1=hsg:levels=1, noev=hsg:evidence=false, "
                     "minilm=hsg:prior=minilm, hsg:hsg.update_every=5")
     ev.add_argument("--agent", action="append", choices=sorted(AGENTS),
-                    help="a run of this agent with its defaults (repeatable)")
+                    help="a run of this agent with its defaults (repeatable); with "
+                    "neither --run nor --agent: one fbe run")
     ev.add_argument("--detector", default="noisy", choices=["perfect", "noisy", "realistic"],
-                    help="noise profile of the simulated detector (agents with a mapper)")
+                    help="noise profile of the simulated detector (agents with a mapper; "
+                    "default %(default)s)")
     ev.add_argument("--workers", type=positive_int, default=1,
-                    help="parallel pipelines per run, each under its own robot key")
-    ev.add_argument("--out", default="runs/eval")
-    ev.add_argument("--limit", type=positive_int)
+                    help="parallel pipelines per run, each under its own robot key; "
+                    "episodes are dealt by whole scenes, so at most one per scene "
+                    "(default %(default)s)")
+    ev.add_argument("--out", default="runs/eval",
+                    help="results folder: OUT/NAME/ per run, OUT/report.md (default "
+                    "%(default)s)")
+    ev.add_argument("--limit", type=positive_int, help="only the first N episodes")
     ev.add_argument("--episode-id", action="append", help="run only these (repeatable)")
     ev.add_argument("--long-only", action="store_true", help="only episodes with d0 > 10 m")
-    ev.add_argument("--max-steps", type=positive_int, default=500)
-    ev.add_argument("--no-progress", action="store_true")
+    ev.add_argument("--max-steps", type=positive_int, default=500,
+                    help="steps an episode may take (default %(default)s)")
+    ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     ev.add_argument("--no-pictures", action="store_true", help="no per-episode pictures")
     ev.add_argument("--no-report", action="store_true", help="no OUT/report.md at the end")
     ev.add_argument("--resume", action="store_true",
