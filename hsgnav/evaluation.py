@@ -233,6 +233,38 @@ def check_run(spec: RunSpec, environ: dict[str, str]) -> None:
             raise RunSpecError(f"run '{spec.name}': {exc}") from None
 
 
+def check_model_server(spec: RunSpec, environ: dict[str, str]) -> None:
+    """When ``spec``'s gateway uses a model server, that it answers (before any process
+    of the run starts)."""
+    from hsgnav.runtime.config import load_config
+    from services.vlm_gateway.service import GatewayConfig
+
+    if "vlm_gateway" not in spec.services:
+        return
+    config = load_config(GatewayConfig, "vlm_gateway", environ={**environ, **spec.env()})
+    if "openai" in {config.backend, *config.routes.values()}:
+        _check_model_server(spec.name, config.openai.base_url)
+
+
+def _check_model_server(run: str, base_url: str, timeout_s: float = 3.0) -> None:
+    """RunSpecError unless a connection to ``base_url`` opens (any answer, even 404, 401 or
+    a slow one, means a server is there; issue 27: an unreachable one showed only in
+    report.md)."""
+    import httpx
+
+    try:
+        httpx.get(base_url.rstrip("/") + "/models", timeout=timeout_s)
+    except httpx.TimeoutException as exc:
+        if isinstance(exc, httpx.ConnectTimeout):
+            raise RunSpecError(f"run '{run}': the model server at {base_url} does not "
+                               "answer (ConnectTimeout); start it, or use the offline "
+                               "backend") from None
+    except httpx.HTTPError as exc:
+        raise RunSpecError(f"run '{run}': the model server at {base_url} does not answer "
+                           f"({type(exc).__name__}); start it, or use the offline backend"
+                           ) from None
+
+
 def deal_by_scene(episodes: Sequence[Episode], workers: int) -> list[list[Episode]]:
     """Whole scenes to ``workers`` chunks, largest scene first to the emptiest chunk
     (longest-processing-time first); the file's order is kept within a chunk."""
@@ -653,6 +685,7 @@ def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir:
         raise RunSpecError(f"run names repeat: {', '.join(names)}")
     for spec in runs:
         check_run(spec, environ)
+        check_model_server(spec, environ)
     out_dir.mkdir(parents=True, exist_ok=True)
     failed = 0
     with LocalLauncher(["router"], data_dir=out_dir,

@@ -13,6 +13,7 @@ from hsgnav import evaluation
 from hsgnav.episodes.model import Episode
 from hsgnav.evaluation import (
     RunSpecError,
+    check_model_server,
     check_run,
     code_version,
     deal_by_scene,
@@ -60,6 +61,17 @@ def test_keys_and_values_are_checked_against_the_services_configurations():
         check_run(parse_run("hsg:horizn=2"), {})
     with pytest.raises(RunSpecError, match="routes.prior: must be one of .* got 'gpt'"):
         check_run(parse_run("hsg:prior=gpt"), {})   # not a backend: the gateway refuses it
+
+
+def test_a_configured_model_server_that_does_not_answer_is_refused_before_the_run():
+    """issue 27: an unreachable model server showed only in report.md."""
+    from hsgnav.launcher import free_port
+
+    url = f"http://127.0.0.1:{free_port()}/v1"      # nothing listens there
+    env = {"HSGNAV_VLM_GATEWAY__OPENAI__BASE_URL": url}
+    with pytest.raises(RunSpecError, match=f"the model server at {url} does not answer"):
+        check_model_server(parse_run("hsg:prior=openai"), env)
+    check_model_server(parse_run("hsg"), env)       # the offline backend needs no server
 
 
 def episode(i: int, scene: str, d0: float = 5.0) -> Episode:
