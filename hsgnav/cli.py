@@ -381,7 +381,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
                           detector=args.detector, workers=args.workers,
                           max_steps=args.max_steps, progress=not args.no_progress,
                           pictures=not args.no_pictures, report=not args.no_report,
-                          resume=args.resume)
+                          resume=args.resume,
+                          secure=Path(args.secure) if args.secure else None)
     except RunSpecError as exc:
         raise SystemExit(f"hsgnav eval: {exc}") from None
 
@@ -678,6 +679,9 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     ev.add_argument("--no-pictures", action="store_true", help="no per-episode pictures")
     ev.add_argument("--no-report", action="store_true", help="no OUT/report.md at the end")
+    ev.add_argument("--secure", metavar="DIR", default=None,
+                    help="over the secured fabric: a `hsgnav secure init DIR --robot '*'` "
+                    "folder (TLS, a password per process, the access-control list)")
     ev.add_argument("--resume", action="store_true",
                     help="keep the episodes a run already finished in OUT/NAME (same episode)")
     ev.set_defaults(func=cmd_eval)

@@ -286,8 +286,9 @@ class Pipeline:
     """One worker's services (a LocalLauncher) under robot key ``robot``."""
 
     def __init__(self, spec: RunSpec, worker: int, *, out_dir: Path, scenes_dir: Path,
-                 detector: str, rewriter, extra_env: dict[str, str]) -> None:
-        self.spec, self.worker = spec, worker
+                 detector: str, rewriter, extra_env: dict[str, str],
+                 secure: Path | None = None) -> None:
+        self.spec, self.worker, self.secure = spec, worker, secure
         self.out_dir, self.scenes_dir = out_dir, scenes_dir
         self.detector, self.rewriter, self.extra_env = detector, rewriter, extra_env
         self.launcher = None
@@ -309,7 +310,7 @@ class Pipeline:
                **self.extra_env, **self.spec.env(), "HSGNAV_ROBOT": self.robot}
         self.launcher = LocalLauncher(
             self.spec.services, data_dir=self.out_dir, extra_env=env,
-            rewriter=self.rewriter,
+            rewriter=self.rewriter, secure=self.secure,
             log_dir=self.out_dir / "logs" / self.spec.name / f"w{self.worker}")
         self.launcher.start()
 
@@ -500,7 +501,8 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
     pipelines = [Pipeline(spec, k, out_dir=out_dir, scenes_dir=scenes_dir, detector=detector,
-                          rewriter=router.rewriter, extra_env=extra_env or {})
+                          rewriter=router.rewriter, extra_env=extra_env or {},
+                          secure=router.secure)
                  for k in range(len(chunks))]
     print(f"\nrun {spec.name}: agent {spec.agent}"
           + (f" ({', '.join(f'{k}={v}' for k, v in spec.settings.items())})"
@@ -675,8 +677,10 @@ def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir:
                scenes_dir: Path, detector: str = "noisy", workers: int = 1,
                max_steps: int = 500, progress: bool = True, pictures: bool = True,
                extra_env: dict[str, str] | None = None, report: bool = True,
-               resume: bool = False) -> int:
-    """Every run on the same ``episodes`` through one router; 0 when no episode failed."""
+               resume: bool = False, secure: Path | None = None) -> int:
+    """Every run on the same ``episodes`` through one router; 0 when no episode failed.
+    ``secure``: a ``hsgnav secure init --robot '*'`` folder (the workers' robots are named
+    at run time): TLS, a password per process and the access-control list."""
     from hsgnav.launcher import LocalLauncher
 
     environ = {**os.environ, **(extra_env or {})}
@@ -688,8 +692,8 @@ def run_matrix(runs: Sequence[RunSpec], episodes: Sequence[Episode], *, out_dir:
         check_model_server(spec, environ)
     out_dir.mkdir(parents=True, exist_ok=True)
     failed = 0
-    with LocalLauncher(["router"], data_dir=out_dir,
-                       log_dir=out_dir / "logs") as router:
+    with LocalLauncher(["router"], data_dir=out_dir, log_dir=out_dir / "logs",
+                       secure=secure) as router:
         for spec in runs:
             results = run_spec(spec, episodes, out_dir=out_dir, scenes_dir=scenes_dir,
                                detector=detector, workers=workers, max_steps=max_steps,

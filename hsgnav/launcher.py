@@ -218,7 +218,14 @@ def secure_env(secure: Path, who: str, robot: str) -> dict[str, str]:
     from hsgnav.security.credentials import Credentials
 
     creds = Credentials(secure)
-    user = username(who, robot or "robot0")
+    robot = robot or "robot0"
+    admitted = creds.robots()
+    if admitted and robot not in admitted:
+        if "*" not in admitted:
+            raise ValueError(f"{secure} admits robots {', '.join(admitted)}, not '{robot}' "
+                             f"(hsgnav secure init --robot {robot}, or --robot '*')")
+        robot = "*"          # a folder for any robot: user names without one
+    user = username(who, robot)
     creds.check(user=user)
     return {"HSGNAV_ZENOH__ROOT_CA": str(creds.ca_cert), "HSGNAV_ZENOH__USER": user,
             "HSGNAV_ZENOH__PASSWORD_FILE": str(creds.password_file(user))}

@@ -249,3 +249,28 @@ def test_compose_secure_gives_each_container_its_user_and_the_router_its_config(
         assert (creds.root / path.removeprefix("/secure/")).is_file()
     assert zenohd["access_control"] == json.loads(creds.acl.read_text())
     zenoh.Config.from_json5(creds.zenohd.read_text())
+
+
+def test_an_evaluation_runs_over_the_secured_fabric_with_robots_named_at_run_time(tmp_path):
+    """`hsgnav eval --secure DIR` with a `--robot '*'` folder: each worker's robot key
+    (w0s1, ...) is named at run time; every process joins under its own user."""
+    from hsgnav.cli import main
+    from tests.conftest import DATA
+
+    secure = init(tmp_path / "secure", robots=["*"])
+    assert secure.robots() == ["*"]
+    code = main(["eval", "--episodes", str(DATA / "two_rooms.episodes.json"),
+                 "--scenes", str(DATA), "--agent", "fbe", "--limit", "1", "--max-steps", "60",
+                 "--no-progress", "--no-pictures", "--no-report", "--secure", str(secure.root),
+                 "--out", str(tmp_path / "out")])
+    (line,) = (tmp_path / "out" / "fbe_noisy" / "episodes.jsonl").read_text().splitlines()
+    assert json.loads(line)["metrics"] is not None, line
+    assert code == 0    # under a deny-by-default list: the rights the registry gives suffice
+
+
+def test_a_folder_for_named_robots_refuses_another_robot(creds):
+    from hsgnav.launcher import secure_env
+
+    assert secure_env(creds.root, "sim", "robot1")["HSGNAV_ZENOH__USER"] == "sim.robot1"
+    with pytest.raises(ValueError, match="admits robots robot0, robot1, not 'w0s1'"):
+        secure_env(creds.root, "sim", "w0s1")

@@ -8,6 +8,7 @@ password per user name and the access-control list, in one folder.
     DIR/users.txt                 user:password per line, the router's dictionary
     DIR/passwords/USER.password   one user's password, for that process alone
     DIR/access_control.json       Zenoh's ACL for the robots named (hsgnav.security.acl)
+    DIR/robots                    the robots admitted ('*': any, as `hsgnav eval` needs)
     DIR/zenohd.json5              the same router for compose's zenohd container, the
                                   folder mounted at /secure (compose.secure.yaml)
 
@@ -69,6 +70,17 @@ class Credentials:
     @property
     def acl(self) -> Path:
         return self.root / "access_control.json"
+
+    @property
+    def robots_file(self) -> Path:
+        return self.root / "robots"
+
+    def robots(self) -> list[str]:
+        """The robots ``secure init`` admitted ('*': any); [] for a folder without the
+        record (an exported host's, or one from before it)."""
+        if not self.robots_file.is_file():
+            return []
+        return self.robots_file.read_text(encoding="utf-8").split()
 
     @property
     def zenohd(self) -> Path:
@@ -184,6 +196,8 @@ def init(root: str | Path, *, robots: Sequence[str] = ("robot0",),
         lines.append(f"{user}:{password}\n")
     _private(creds.users, "".join(lines).encode())
     creds.acl.write_text(json.dumps(acl, indent=1) + "\n", encoding="utf-8")
+    creds.robots_file.write_text(" ".join(list(robots) or [ANY_ROBOT]) + "\n",
+                                 encoding="utf-8")
     from hsgnav.router import router_conf
 
     container = router_conf(["tls/0.0.0.0:7447"], creds.root, mounted_at=COMPOSE_MOUNT)
