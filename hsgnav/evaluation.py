@@ -254,12 +254,9 @@ def _check_model_server(run: str, base_url: str, timeout_s: float = 3.0) -> None
 
     try:
         httpx.get(base_url.rstrip("/") + "/models", timeout=timeout_s)
-    except httpx.TimeoutException as exc:
-        if isinstance(exc, httpx.ConnectTimeout):
-            raise RunSpecError(f"run '{run}': the model server at {base_url} does not "
-                               "answer (ConnectTimeout); start it, or use the offline "
-                               "backend") from None
-    except httpx.HTTPError as exc:
+    except (httpx.ReadTimeout, httpx.WriteTimeout, httpx.PoolTimeout):
+        return                       # connected: a slow server is still a server
+    except httpx.HTTPError as exc:   # ConnectError, ConnectTimeout, ...
         raise RunSpecError(f"run '{run}': the model server at {base_url} does not answer "
                            f"({type(exc).__name__}); start it, or use the offline backend"
                            ) from None

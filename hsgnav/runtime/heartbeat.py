@@ -15,6 +15,7 @@ until its link's lease expires, and never for a process that is alive but wedged
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import logging
 import threading
 import time
@@ -76,10 +77,8 @@ class Beater:
         if self._ticker is not None:
             self._ticker.cancel()
         self._thread.join(timeout=2.0)
-        try:
+        with contextlib.suppress(Exception):   # the session may be closed already
             self._publisher.undeclare()
-        except Exception:  # noqa: BLE001 - the session may be closed already
-            pass
 
 
 class Watchdog:
