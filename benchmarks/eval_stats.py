@@ -29,7 +29,9 @@ planner's log line of the episode, ``OUT/logs/NAME/w*/planner.log``):
   it help);
 - for hsg runs that have it (``as_greedy``, ``Hsg.as_greedy``):
   the share of its decisions that set out for the frontier greedy-semantic's rule picks
-  from the same frontiers, map and priors, in all and by the kind of the choice.
+  from the same frontiers, map and priors, in all and by the kind of the choice; and
+  hsg minus every other run on the episodes where hsg's choice differed at least once
+  from that rule's and on those where it never did (:func:`differing_lines`).
 
 With ``--within-steps N``: every run's SR and SPL had its budget been N steps (a success
 counts only if it came by step N, SPL 0 otherwise; valid because no planner decision reads
@@ -380,6 +382,10 @@ def main(argv: list[str] | None = None) -> None:
         for name, per_episode in agreement.items():
             if per_episode:
                 print(as_greedy_line(name, per_episode))
+        lines = differing_lines(agreement, runs)
+        if lines:
+            print()
+            print("\n".join(lines))
     watched = {name: watchdog_episodes(d, set(runs[name]))
                for name, d in zip(runs, args.runs, strict=True)}
     if any(watched.values()):
@@ -405,6 +411,56 @@ def watchdog_episodes(run_dir: Path, episode_ids: set[str]) -> dict[str, collect
         if afar:
             out.setdefault(episode, collections.Counter())["afar"] = afar
     return {e: c for e, c in out.items() if any(c.values())}
+
+
+def differing_lines(agreement: dict[str, dict[str, collections.Counter]],
+                    runs: dict[str, dict]) -> list[str]:
+    """Each hsg run (one with ``as_greedy``) minus each other run, on the episodes where
+    hsg set out at least once for another frontier than greedy-semantic's rule picks and on
+    the episodes where it never did (issue 23, point 5: where hsg's planning acts, does it
+    help), split by the share of its decisions that differed (half or more, fewer):
+    common episodes, ΔSR pp and ΔSPL with the report's 95 % paired bootstrap."""
+    from hsgnav.eval_report import paired_bootstrap
+
+    def cell(stat: dict, scale: float, digits: int) -> str:
+        if not stat["ci95"]:          # fewer than two episodes: no interval
+            return f"{scale * stat['mean']:+.{digits}f}"
+        lo, hi = stat["ci95"]
+        return (f"{scale * stat['mean']:+.{digits}f} "
+                f"[{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]")
+
+    lines = []
+    for name, per_episode in agreement.items():
+        def share(c: collections.Counter) -> float:
+            n = sum(c.values())
+            return sum(v for k, v in c.items() if k.endswith("/different")) / n if n else 0.0
+
+        shares = {e: share(c) for e, c in per_episode.items()}
+        subsets = (("differs at least once", {e for e, s in shares.items() if s > 0}),
+                   ("in half its decisions or more", {e for e, s in shares.items() if s >= 0.5}),
+                   ("in fewer than half", {e for e, s in shares.items() if 0 < s < 0.5}),
+                   ("never differs", {e for e, s in shares.items() if s == 0}))
+        for other, rows in runs.items():
+            if other == name:
+                continue
+            for label, ids in subsets:
+                common = sorted(e for e in ids if e in rows and e in runs[name])
+                if not common:
+                    continue
+                a, b = runs[name], rows
+                sr = paired_bootstrap([float(a[e]["metrics"]["success"])
+                                       - float(b[e]["metrics"]["success"]) for e in common])
+                spl = paired_bootstrap([a[e]["metrics"]["spl"] - b[e]["metrics"]["spl"]
+                                        for e in common])
+                lines.append(f"| {name} − {other} | {label} | {len(common)} | "
+                             f"{cell(sr, 100, 1)} | {cell(spl, 1, 3)} |")
+    if not lines:
+        return []
+    return (["Where hsg's choice differs from greedy-semantic's rule (episodes with at "
+             "least one decision for another frontier) and where it never does; 95 % "
+             "paired bootstrap:", "",
+             "| pair | episodes | common | ΔSR pp | ΔSPL |", "|---|---|---:|---:|---:|"]
+            + lines)
 
 
 def as_greedy_line(name: str, per_episode: dict[str, collections.Counter]) -> str:

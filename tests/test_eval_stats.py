@@ -233,3 +233,37 @@ def test_each_run_is_broken_down_by_d0_bin_and_family(tmp_path, capsys):
     assert table_rows(out, "[15, ∞)")[0][7] == "100.0 [20.7, 100.0]"         # e1
     assert table_rows(out, "apartment")[0][2:4] == ["2", "50.0 [9.5, 90.5]"]  # e0, e1
     assert table_rows(out, "custom")[0][2] == "1"                             # e5: old line
+
+
+def test_hsg_is_compared_with_every_run_where_its_choice_differed_from_greedys():
+    """Issue 23, point 5: hsg minus greedy-semantic on exactly the episodes where hsg's
+    choice differed from greedy-semantic's rule (split by the share), and on the others."""
+    import collections
+
+    def row(success: bool, spl: float) -> dict:
+        return {"metrics": {"success": success, "spl": spl}}
+
+    hsg = {"e0": row(True, 0.5), "e1": row(False, 0.0), "e2": row(True, 0.4),
+           "e3": row(True, 0.3)}
+    greedy = {"e0": row(True, 0.5), "e1": row(True, 0.6), "e2": row(False, 0.0),
+              "e3": row(True, 0.5)}
+    agreement = {"hsg": {
+        "e0": collections.Counter({"visit_unexplored/same": 4}),            # never
+        "e1": collections.Counter({"visit_unexplored/different": 3,          # 3 of 4
+                                   "visit_unexplored/same": 1}),
+        "e2": collections.Counter({"visit_zone/different": 1,                # 1 of 4
+                                   "visit_unexplored/same": 3}),
+        "e3": collections.Counter({"visit_region/different": 2}),            # all
+    }}
+    lines = load_script().differing_lines(agreement, {"hsg": hsg, "greedy-semantic": greedy})
+    rows = {line.split(" | ")[1]: line for line in lines if line.startswith("| hsg − ")}
+    # at least once: e1 (-1), e2 (+1), e3 (0): mean 0 pp; SPL -0.6, +0.4, -0.2: -0.133
+    assert rows["differs at least once"].startswith("| hsg − greedy-semantic | differs at "
+                                                    "least once | 3 | +0.0 [")
+    assert "| -0.133 [" in rows["differs at least once"]
+    assert rows["in half its decisions or more"].split(" | ")[2:4] == ["2", "-50.0 [-100.0, +0.0]"]
+    # one episode: the difference, no interval
+    assert rows["in fewer than half"].split(" | ")[2:5] == ["1", "+100.0", "+0.400 |"]
+    assert rows["never differs"].split(" | ")[2:5] == ["1", "+0.0", "+0.000 |"]
+    # greedy-semantic has no as_greedy: it is only ever the second of a pair
+    assert not any(line.startswith("| greedy-semantic − ") for line in lines)
