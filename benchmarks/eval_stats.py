@@ -137,7 +137,7 @@ def within(row: dict, steps: int) -> tuple[bool, float]:
 def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
     """SR and SPL of each run within ``steps``, and a − b of each pair on their common
     episodes (95 % paired bootstrap, as eval_report's Table 3)."""
-    from hsgnav.eval_report import paired_bootstrap
+    from hsgnav.eval_pairs import paired_bootstrap
 
     def interval(stat: dict, scale: float, digits: int) -> str:
         lo, hi = stat["ci95"] or (math.nan, math.nan)
@@ -420,7 +420,7 @@ def differing_lines(agreement: dict[str, dict[str, collections.Counter]],
     the episodes where it never did (issue 23, point 5: where hsg's planning acts, does it
     help), split by the share of its decisions that differed (half or more, fewer):
     common episodes, ΔSR pp and ΔSPL with the report's 95 % paired bootstrap."""
-    from hsgnav.eval_report import paired_bootstrap
+    from hsgnav.eval_pairs import paired_bootstrap
 
     def cell(stat: dict, scale: float, digits: int) -> str:
         if not stat["ci95"]:          # fewer than two episodes: no interval

@@ -16,7 +16,7 @@ from hsgnav import breakdown as bd
 from hsgnav.metrics import CATEGORIES, LONG_EPISODE_D0_M, SUBSETS, failure_counts
 
 if TYPE_CHECKING:
-    from hsgnav.eval_report import Run
+    from hsgnav.eval_runs import Run
 
 
 def sort_key(value: Any) -> tuple:

@@ -33,23 +33,32 @@ same episodes.
 from __future__ import annotations
 
 import argparse
-import collections
 import csv
-import functools
 import itertools
-import json
-import re
-from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
-
-import msgspec
-import numpy as np
 
 from hsgnav import breakdown as bd
 from hsgnav.contracts.messages import EpisodeMetrics
 from hsgnav.eval_figures import plot_breakdown, plot_curve, plot_failures, plot_table1, sort_key
+from hsgnav.eval_pairs import (
+    BOOTSTRAP_RESAMPLES,
+    BOOTSTRAP_SEED,
+    paired_by_group,
+    paired_differences,
+    verdict,
+)
+from hsgnav.eval_runs import (
+    Run,
+    curve_runs,
+    defaults_run,
+    load_run,
+    load_runs,
+    restrict,
+    settings_diff,
+    settings_text,
+)
 from hsgnav.metrics import (
     CATEGORIES,
     LONG_EPISODE_D0_M,
@@ -66,303 +75,16 @@ from hsgnav.report import (
     breakdown_header,
     breakdown_row,
     format_stat,
-    line_commit,
     markdown_table,
 )
-from hsgnav.runtime.config import COMMON_KEYS
 from services.planner.registry import baselines
 
 BASELINE_AGENTS = baselines()  # the registry's: paired against the method
-CURVE_KEYS = ("horizon", "levels")
-BOOTSTRAP_RESAMPLES = 2000
-BOOTSTRAP_SEED = 0
-# Counter names (``Node.count`` in the services) of events a quiet lockstep run never has.
-IRREGULAR = re.compile(r"late|overflow|oversized|malformed|rejected|errors|replayed|"
-                       r"repeated|corrupt")
 
-
-def irregular_counters(counters: Mapping[str, Mapping[str, int]]) -> dict[str, int]:
-    """``service: counter`` -> count of the :data:`IRREGULAR` ones above 0."""
-    return {f"{service}: {key}": n for service, by_key in sorted(counters.items())
-            for key, n in sorted(by_key.items()) if n > 0 and IRREGULAR.search(key)}
-
-
-@dataclass(frozen=True)
-class Run:
-    """One run directory: what ran, and the metrics of its finished episodes.
-
-    ``episode_ids``: every line of ``episodes.jsonl`` in order, errors included;
-    ``error_list``: (episode id, error) of the episodes without metrics;
-    ``episodes``: episode id -> the episode's dict as written (scene, target, ...).
-    """
-
-    name: str
-    agent: str
-    detector: str
-    settings: Mapping[str, Any]
-    metrics: Sequence[EpisodeMetrics]
-    errors: int = 0
-    episode_ids: Sequence[str] = ()
-    error_list: Sequence[tuple[str, str]] = ()
-    episodes: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
-    # service -> counter -> count, from run.json; None: not recorded (an older run)
-    service_counters: Mapping[str, Mapping[str, int]] | None = None
-    commit: str | None = None          # run.json's code commit; None: not recorded
-    # commit -> episodes it ran, from the lines' ``commit`` (run.json's for a line without)
-    episode_commits: Mapping[str, int] = field(default_factory=dict)
-    # package -> version (hsgnav.evaluation.environment); None: not recorded
-    environment: Mapping[str, str] | None = None
-
-    def irregular(self) -> dict[str, int]:
-        """``service: counter`` -> count of the :data:`IRREGULAR` counters above 0."""
-        return irregular_counters(self.service_counters or {})
-
-    def families(self) -> dict[str, str]:
-        """Episode id -> house family (:func:`hsgnav.breakdown.episode_family`)."""
-        return {e: bd.episode_family(ep) for e, ep in self.episodes.items()}
-
-    def by_episode(self) -> dict[str, EpisodeMetrics]:
-        """Episode id -> metrics (the first line of an id counts)."""
-        out: dict[str, EpisodeMetrics] = {}
-        for m in self.metrics:
-            out.setdefault(m.episode_id, m)
-        return out
-
-
-# --- loading -----------------------------------------------------------------------------
-
-def load_run(run_dir: Path) -> Run:
-    """``run_dir/run.json`` and ``run_dir/episodes.jsonl`` (absent: no episodes yet)."""
-    meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
-    metrics: list[EpisodeMetrics] = []
-    ids: list[str] = []
-    error_list: list[tuple[str, str]] = []
-    episodes: dict[str, Mapping[str, Any]] = {}
-    commits: collections.Counter[str] = collections.Counter()
-    path = run_dir / "episodes.jsonl"
-    lines = path.read_bytes().splitlines() if path.is_file() else []
-    unreadable = 0
-    for i, line in enumerate(lines):
-        if not line.strip():
-            continue
-        try:
-            row = json.loads(line.decode("utf-8"))
-        except ValueError:   # a run killed mid-write, or bytes that are not UTF-8
-            unreadable += 1
-            error_list.append((f"line{i + 1}", "unreadable line"))
-            continue
-        ep = row.get("episode") or {}
-        ep_id = str(ep.get("episode_id", f"line{i + 1}"))
-        ids.append(ep_id)
-        episodes.setdefault(ep_id, ep)
-        commit = line_commit(row, meta.get("commit"))
-        if commit:
-            commits[str(commit)] += 1
-        if row.get("metrics") is None:
-            error_list.append((ep_id, str(row.get("error") or "no metrics")))
-        else:
-            metrics.append(msgspec.convert(row["metrics"], EpisodeMetrics))
-    return Run(name=str(meta.get("name") or run_dir.name), agent=str(meta.get("agent", "?")),
-               detector=str(meta.get("detector", "?")),
-               settings=_bare_planner_keys(meta.get("settings") or {}),
-               metrics=tuple(metrics),
-               errors=len(error_list), episode_ids=tuple(ids), error_list=tuple(error_list),
-               episodes=episodes, service_counters=meta.get("service_counters"),
-               commit=meta.get("commit"), environment=meta.get("environment"),
-               episode_commits=dict(sorted(commits.items())))
-
-
-def load_runs(out_dir: Path) -> list[Run]:
-    """Every ``out_dir/<name>/`` with a ``run.json``, in the order of the names."""
-    out_dir = Path(out_dir)
-    return [load_run(d) for d in sorted(out_dir.iterdir())
-            if d.is_dir() and (d / "run.json").is_file()]
-
-
-def restrict(run: Run, episode_ids: set[str]) -> Run:
-    """``run`` with only the episodes in ``episode_ids`` (errors included), e.g. a baseline
-    of the main evaluation cut to the episodes of an ablation set."""
-    keep = [e for e in run.episode_ids if e in episode_ids]
-    return Run(name=run.name, agent=run.agent, detector=run.detector, settings=run.settings,
-               metrics=tuple(m for m in run.metrics if m.episode_id in episode_ids),
-               errors=sum(1 for e, _ in run.error_list if e in episode_ids),
-               episode_ids=tuple(keep),
-               error_list=tuple(x for x in run.error_list if x[0] in episode_ids),
-               episodes={e: v for e, v in run.episodes.items() if e in episode_ids},
-               service_counters=run.service_counters, commit=run.commit,
-               environment=run.environment)
-
-
-# --- statistics --------------------------------------------------------------------------
 
 def _long(items: Sequence[EpisodeMetrics]) -> list[EpisodeMetrics]:
     return [m for m in items if m.d0_m > LONG_EPISODE_D0_M]
 
-
-def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLES,
-                     seed: int = BOOTSTRAP_SEED) -> dict[str, Any]:
-    """Mean of per-episode differences and its 95 % percentile interval over
-    ``resamples`` resamples of the episodes (``numpy.random.default_rng(seed)``);
-    ``ci95`` None below two episodes."""
-    d = np.asarray(list(diffs), dtype=float)
-    if d.size == 0:
-        return {"mean": None, "ci95": None, "n": 0}
-    mean = float(d.mean())
-    if d.size < 2:
-        return {"mean": mean, "ci95": None, "n": 1}
-    rng = np.random.default_rng(seed)
-    idx = rng.integers(0, d.size, size=(resamples, d.size))
-    boot = d[idx].mean(axis=1)
-    lo, hi = np.percentile(boot, [2.5, 97.5])
-    return {"mean": mean, "ci95": [float(lo), float(hi)], "n": int(d.size)}
-
-
-def _paired(ma: Mapping[str, EpisodeMetrics], mb: Mapping[str, EpisodeMetrics],
-            ids: Sequence[str]) -> dict[str, Any]:
-    """n, and the bootstrap of the differences in SR (percentage points) and SPL over
-    ``ids``: each a mean of per-episode differences in [-100, 100] pp and [-1, 1], so
-    the percentile interval stays in those ranges."""
-    return {"n": len(ids),
-            "SR_pp": paired_bootstrap([100.0 * (float(ma[e].success) - float(mb[e].success))
-                                       for e in ids]),
-            "SPL": paired_bootstrap([ma[e].spl - mb[e].spl for e in ids])}
-
-
-def paired_differences(a: Run, b: Run) -> dict[str, dict[str, Any]]:
-    """``a`` minus ``b`` on their common episodes: SR in percentage points and SPL, over
-    all common episodes and the long ones (d0 of ``a``). The episodes are resampled in
-    sorted id order, as ``benchmarks/eval_stats.py`` does, so both give one interval for
-    one pair whatever the order of each run's file."""
-    ma, mb = a.by_episode(), b.by_episode()
-    common = sorted(e for e in ma if e in mb)
-    out = {}
-    for _, key in SUBSETS:
-        ids = common if key == "overall" else [
-            e for e in common if ma[e].d0_m > LONG_EPISODE_D0_M]
-        out[key] = _paired(ma, mb, ids)
-    return out
-
-
-def paired_by_group(a: Run, b: Run) -> dict[str, dict[str, dict[str, Any]]]:
-    """:func:`paired_differences` in each d0 bin and house family
-    (:func:`hsgnav.breakdown.group`, by ``a``'s d0 and family), in sorted id order."""
-    ma, mb = a.by_episode(), b.by_episode()
-    common = [ma[e] for e in sorted(ma) if e in mb]
-    return {by: {label: _paired(ma, mb, [m.episode_id for m in items])
-                 for label, items in cells.items()}
-            for by, cells in bd.group(common, a.families()).items()}
-
-
-def _verdict(diff: Mapping[str, Any]) -> str:
-    ahead, behind = [], []
-    for label, key in (("SR", "SR_pp"), ("SPL", "SPL")):
-        ci = diff[key]["ci95"]
-        if ci is None:
-            continue
-        if ci[0] > 0:
-            ahead.append(label)
-        elif ci[1] < 0:
-            behind.append(label)
-    if diff["n"] < 2:
-        return "-"
-    parts = []
-    if ahead:
-        parts.append("hsg ahead on " + "+".join(ahead))
-    if behind:
-        parts.append("baseline ahead on " + "+".join(behind))
-    return "; ".join(parts) or "no clear difference"
-
-
-def _bare_planner_keys(settings: Mapping[str, Any]) -> dict[str, Any]:
-    """``hsgnav eval`` writes ``planner.hsg.horizon`` (``planner.horizon`` before the
-    settings groups); planner keys are the bare ones of a run specification
-    (``hsg:horizon=0``), and so they are here."""
-    from services.planner.config import GROUPS
-
-    out = {}
-    for k, v in settings.items():
-        key = str(k).removeprefix("planner.")
-        head, dot, rest = key.partition(".")
-        out[rest if dot and head in GROUPS else key] = v
-    return out
-
-
-def _settings_text(settings: Mapping[str, Any]) -> str:
-    return ", ".join(f"{k}={v}" for k, v in sorted(settings.items())) or "-"
-
-
-@functools.cache
-def _planner_defaults() -> dict[str, Any]:
-    """The planner's own defaults of the agent keys (``PlannerConfig``): a run that leaves
-    a key out ran with its default, so ``{}`` and ``{horizon: 3}`` are the same setting."""
-    from services.planner.config import GROUPS, PlannerConfig  # lazy: the planner's deps
-
-    config = PlannerConfig()
-    out = {k: getattr(config, k) for k in PlannerConfig.__struct_fields__
-           if k not in COMMON_KEYS and k != "agent" and k not in GROUPS}
-    for group in GROUPS:
-        settings = getattr(config, group)
-        out.update({k: getattr(settings, k) for k in settings.__struct_fields__
-                    if k != "motion"})
-    return out
-
-
-def _comparable(value: Any) -> str:
-    """``"2"``, ``2`` and ``2.0`` alike, ``"false"`` and ``False`` alike (settings from the
-    command line are strings, the defaults are typed)."""
-    text = str(value).strip().lower()
-    try:
-        return repr(float(text))
-    except ValueError:
-        return text
-
-
-def _settings_diff(run: Run, ref: Run) -> str:
-    """The settings in which two runs of one agent differ, each key that either leaves out
-    taken at the planner's default (``-`` for a key with no default)."""
-    defaults = _planner_defaults()
-
-    def value(r: Run, key: str) -> Any:
-        return r.settings.get(key, defaults.get(key, "-"))
-
-    keys = sorted(set(run.settings) | set(ref.settings))
-    parts = [f"{k}={value(run, k)}" for k in keys
-             if _comparable(value(run, k)) != _comparable(value(ref, k))]
-    if run.detector != ref.detector:
-        parts.insert(0, f"detector={run.detector}")
-    return ", ".join(parts)
-
-
-def defaults_run(runs: Sequence[Run]) -> Run:
-    """The first of ``runs`` (one agent's) that ran with the agent's defaults, every
-    setting it names at the planner's default; the first run when none did. Table 3's
-    reference unless one is named (issue 27: an ablation listed first became it)."""
-    defaults = _planner_defaults()
-    for r in runs:
-        if all(k in defaults and _comparable(v) == _comparable(defaults[k])
-               for k, v in r.settings.items()):
-            return r
-    return runs[0]
-
-
-def curve_runs(runs: Sequence[Run]) -> list[Run]:
-    """The largest set of ``hsg`` runs that have a ``horizon`` and differ only in
-    ``horizon`` and ``levels`` (and not in the detector), at least two distinct
-    (horizon, levels) pairs; [] if there is none."""
-    groups: dict[str, list[Run]] = {}
-    for r in runs:
-        if r.agent != "hsg" or "horizon" not in r.settings:
-            continue
-        rest = {k: v for k, v in r.settings.items() if k not in CURVE_KEYS}
-        key = json.dumps([r.detector, rest], sort_keys=True, default=str)
-        groups.setdefault(key, []).append(r)
-    best: list[Run] = []
-    for group in groups.values():
-        pairs = {(str(r.settings.get("horizon")), str(r.settings.get("levels", "-")))
-                 for r in group}
-        if len(pairs) >= 2 and len(group) > len(best):
-            best = group
-    return best
 
 
 # --- the report --------------------------------------------------------------------------
@@ -413,7 +135,7 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
             for subset, key in SUBSETS:
                 d = diffs[key]
                 rows.append((a.name, b.name, subset, str(d["n"]), format_stat(d["SR_pp"], 1, 1),
-                             format_stat(d["SPL"]), _verdict(d)))
+                             format_stat(d["SPL"]), verdict(d)))
     header = ("hsg run", "baseline run", "subset", "n common", "ΔSR pp", "ΔSPL", "verdict")
     return lines + [markdown_table(header, rows), ""]
 
@@ -452,7 +174,7 @@ def _paired_by_group_table(runs: Sequence[Run]) -> list[str]:
     for a, b in itertools.product(hsg, base):
         for by, cells in paired_by_group(a, b).items():
             rows += [(a.name, b.name, f"{by.removesuffix('_m')} {label}", str(d["n"]),
-                      format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"]), _verdict(d))
+                      format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"]), verdict(d))
                      for label, d in cells.items()]
     header = ("hsg run", "baseline run", "group", "n common", "ΔSR pp", "ΔSPL", "verdict")
     return ["### Paired differences by d0 and family (hsg − baseline)", "",
@@ -468,10 +190,10 @@ def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
     ref = next((r for r in hsg if r.name == reference), None) or defaults_run(hsg)
     ablations = [r for r in hsg
                  if r is ref or (r.detector == ref.detector
-                                 and len(_settings_diff(r, ref).split(", ")) == 1)]
+                                 and len(settings_diff(r, ref).split(", ")) == 1)]
     left_out = len(hsg) - len(ablations)
     lines += [f"Runs that differ from the reference hsg run, `{ref.name}` "
-              f"({ref.detector} detector; {_settings_text(ref.settings)}), in one setting. "
+              f"({ref.detector} detector; {settings_text(ref.settings)}), in one setting. "
               f"Δ: that run minus the reference on their common episodes with d0 > "
               f"{LONG_EPISODE_D0_M:g} m, with a 95 % paired bootstrap interval; SR in "
               f"percentage points."
@@ -483,7 +205,7 @@ def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
         if r is ref:
             diff, d_sr, d_spl = "(reference)", "", ""
         else:
-            diff = _settings_diff(r, ref) or "(same)"
+            diff = settings_diff(r, ref) or "(same)"
             d = paired_differences(r, ref)["long_d0_gt_10m"]
             d_sr, d_spl = format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"])
         rows.append((r.name, diff, str(b["count"]), format_stat(b["SR"], 100, 1),
@@ -659,7 +381,7 @@ def write_eval_report(out_dir: Path, runs: list[Run] | None = None,
         path = out_dir / "report.md"
         path.write_text("\n".join(lines), encoding="utf-8")
         return path
-    run_rows = [(r.name, r.agent, r.detector, _settings_text(r.settings),
+    run_rows = [(r.name, r.agent, r.detector, settings_text(r.settings),
                  str(len(r.episode_ids)), str(r.errors), _commit_text(r)) for r in runs]
     lines += ["## Runs", "", markdown_table(("run", "agent", "detector", "settings",
                                              "episodes", "errors", "commit"), run_rows), ""]

@@ -372,7 +372,7 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
             settings: dict[str, str] | None = None,
             experiment: dict | None = None) -> list:
     """The run's files, in the episode file's order; the partial file goes."""
-    from hsgnav.eval_report import irregular_counters
+    from hsgnav.eval_runs import irregular_counters
     from hsgnav.report import (
         SUMMARY_HEADER,
         markdown_table,

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hsgnav.eval_report import load_run, paired_differences
+from hsgnav.eval_pairs import paired_differences
+from hsgnav.eval_runs import load_run
 from tests.test_eval_report import write_run
 
 ROOT = Path(__file__).resolve().parents[1]

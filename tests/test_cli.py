@@ -9,7 +9,7 @@ import pytest
 
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
-from hsgnav.eval_report import load_run
+from hsgnav.eval_runs import load_run
 from hsgnav.evaluation import code_version, environment
 from tests.conftest import DATA
 

@@ -9,7 +9,9 @@ import cv2
 import msgspec
 import pytest
 
-from hsgnav.eval_report import load_runs, main, paired_bootstrap, write_eval_report
+from hsgnav.eval_pairs import paired_bootstrap
+from hsgnav.eval_report import main, write_eval_report
+from hsgnav.eval_runs import load_runs
 from hsgnav.metrics import episode_metrics
 
 D0 = {"e0": 12.0, "e1": 15.0, "e2": 4.0, "e3": 6.0, "e4": 5.0, "e5": 7.0}
@@ -393,7 +395,7 @@ def test_a_truncated_or_undecodable_line_is_reported_and_the_rest_kept(tmp_path,
     import logging
 
     from hsgnav.episodes.model import Episode
-    from hsgnav.eval_report import load_run
+    from hsgnav.eval_runs import load_run
     from hsgnav.report import read_result_lines
 
     write_run(tmp_path, "r", "fbe", {}, {"e0": "success", "e1": "never"})
@@ -435,7 +437,7 @@ def test_what_interrupted_an_episode_is_kept_on_its_line_and_read_back(tmp_path)
 def test_table3s_reference_is_the_run_with_the_agents_defaults(tmp_path):
     """issue 27: an ablation listed first became the reference when the plain run was
     there; a run that names its keys at their defaults counts as plain."""
-    from hsgnav.eval_report import defaults_run, load_runs
+    from hsgnav.eval_runs import defaults_run, load_runs
 
     episodes = {"e0": "success", "e1": "never"}
     write_run(tmp_path, "a_h0", "hsg", {"planner.hsg.horizon": "0"}, episodes)

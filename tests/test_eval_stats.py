@@ -193,7 +193,8 @@ def test_the_report_and_the_stats_give_one_interval_for_one_pair(tmp_path, capsy
     import json
     import random
 
-    from hsgnav.eval_report import load_run, paired_differences
+    from hsgnav.eval_pairs import paired_differences
+    from hsgnav.eval_runs import load_run
 
     write_run(tmp_path, "a", "hsg", {}, {"e0": "success"})
     write_run(tmp_path, "b", "greedy-semantic", {}, {"e0": "success"})
