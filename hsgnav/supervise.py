@@ -156,15 +156,34 @@ def gateway_news(before: dict[str, int], stats) -> str | None:
     now = gateway_errors(stats)
     more = {c: n - before.get(c, 0) for c, n in sorted(now.items()) if n > before.get(c, 0)}
     opened = sorted(b for b, state in stats.backends.items() if state == "open")
-    parts = ([f"{sum(more.values())} answers were errors "
+    total = sum(more.values())
+    parts = ([f"{total} {'answer was an error' if total == 1 else 'answers were errors'} "
               f"({', '.join(f'{c} {n}' for c, n in more.items())})"] if more else [])
     parts += [f"the {b} backend's breaker is open" for b in opened]
     return "; ".join(parts) or None
 
 
-async def _report_gateway(node, pipeline, episode: Episode, seen: dict[str, int]) -> None:
-    """After an episode, say on the console at once what went wrong at the gateway in it
-    (``seen``: its errors so far, updated)."""
+class GatewayErrorsSeen:
+    """The gateway's errors reported on the console so far, so that each episode's line
+    names only its own (:func:`gateway_news`). A (re)started pipeline's gateway counts from
+    0: :meth:`restarted` forgets the old one's, or its errors would hide the new one's until
+    they outnumbered them."""
+
+    def __init__(self) -> None:
+        self.seen: dict[str, int] = {}
+
+    def restarted(self) -> None:
+        self.seen = {}
+
+    def news(self, stats) -> str | None:
+        """:func:`gateway_news` since the last call (or restart), and remember ``stats``."""
+        news = gateway_news(self.seen, stats)
+        self.seen = gateway_errors(stats)
+        return news
+
+
+async def _report_gateway(node, pipeline, episode: Episode, seen: GatewayErrorsSeen) -> None:
+    """After an episode, say on the console at once what went wrong at the gateway in it."""
     from hsgnav.contracts.messages import GatewayStatsRequest
     from hsgnav.contracts.registry import channel
     from hsgnav.runtime.node import RpcError
@@ -173,12 +192,10 @@ async def _report_gateway(node, pipeline, episode: Episode, seen: dict[str, int]
         stats = await node.request(channel("vlm_gateway.stats"), GatewayStatsRequest(), 2.0)
     except (RpcError, TimeoutError):
         return                     # the watchdog speaks for a gateway that does not answer
-    news = gateway_news(seen, stats)
+    news = seen.news(stats)
     if news:
         log.warning("run %s, episode %s: the gateway: %s", pipeline.spec.name,
                     episode.episode_id, news)
-    seen.clear()
-    seen.update(gateway_errors(stats))
 
 
 def _trouble(pipeline, watchdog) -> str | None:
@@ -209,13 +226,13 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
     results = []
     queue = list(episodes)
     interrupted: dict[str, list[str]] = {}   # episode id -> what cut its attempts short
-    gateway_seen: dict[str, int] = {}         # the gateway's errors reported so far
+    gateway_seen = GatewayErrorsSeen()
     in_a_row = 0
     while queue:
         env = {**os.environ, **client_env, "HSGNAV_ROBOT": pipeline.robot}
         config = load_config(ServiceConfig, "runner", environ=env)
         node = await Node.open(config.zenoh, config.robot)
-        gateway_seen.clear()     # a (re)started gateway counts its errors from 0
+        gateway_seen.restarted()
         death = None
         try:
             up = asyncio.ensure_future(wait_for_services(node, pipeline.spec.services, wait_s))

@@ -90,3 +90,23 @@ def test_what_went_wrong_at_the_gateway_in_an_episode_is_said_at_once():
     assert gateway_news({"unavailable": 6}, failing) is None       # nothing new
     assert gateway_news({"unavailable": 6}, stats({"unavailable": 4}, "open")) == \
         "2 answers were errors (unavailable 2); the openai backend's breaker is open"
+
+
+def test_a_restarted_gateways_errors_are_reported_from_its_own_zero():
+    """The new gateway of a restarted pipeline counts from 0: its 4 errors are news, not
+    hidden behind the 6 of the gateway before it."""
+    from hsgnav.contracts.messages import GatewayStats, ProcedureStats
+    from hsgnav.supervise import GatewayErrorsSeen
+
+    def stats(errors: dict[str, int]) -> GatewayStats:
+        proc = ProcedureStats(requests=10, answered=10, cache_hits=0, errors=errors,
+                              latency_p50_ms=1.0, latency_p90_ms=1.0, latency_p99_ms=1.0)
+        return GatewayStats(queue_depth=0, in_flight=0, max_queue=32, cache_hit_rate=0.0,
+                            cache_entries=0, procedures={"prior": proc},
+                            backends={"openai": "closed"}, routes={"prior": "openai"})
+    seen = GatewayErrorsSeen()
+    assert seen.news(stats({"timeout": 6})) == "6 answers were errors (timeout 6)"
+    assert seen.news(stats({"timeout": 6})) is None                 # the next episode: quiet
+    seen.restarted()
+    assert seen.news(stats({"timeout": 4})) == "4 answers were errors (timeout 4)"
+    assert seen.news(stats({"timeout": 5})) == "1 answer was an error (timeout 1)"
