@@ -8,6 +8,7 @@ import asyncio
 import time
 
 import msgspec
+import pytest
 
 from hsgnav.contracts import messages as m
 from services.hsg.graph import HsgBuilder
@@ -327,3 +328,38 @@ def test_an_expired_commitment_decides_at_the_next_step():
     commitment.expire()
     _, decided = commitment.next(state, state.frontiers, from_agent, pick)
     assert decided and picks == [20, 20]
+
+
+@pytest.mark.parametrize("model", [{}, {"unexplored": "prior", "rollout": "uniform",
+                                        "replan": "steps"}])
+def test_the_decision_trace_records_each_levels_options_and_changes_nothing(model):
+    """planner.hsg.trace: each decision's levels as POUCT saw them (weights, find
+    probabilities, costs, Q and visits), the frontier taken and greedy-semantic's; the same
+    actions and choices as without it, for issue 23's model and the one before."""
+    plain, state = setup("armchair", pose_x=4.0, hsg=HsgSettings(**model))
+    traced, tstate = setup("armchair", pose_x=4.0, hsg=HsgSettings(**model, trace=True))
+    for _ in range(3):
+        assert plain.act(state) == traced.act(tstate)
+    assert plain.chooser.choice == traced.chooser.choice
+    assert "trace" not in plain.summary()
+    trace = traced.summary()["trace"]
+    assert [d.step for d in trace] == [20]                       # one decision, kept since
+    decision = trace[0]
+    assert (decision.kind, decision.node) == traced.chooser.choice
+    assert decision.frontier == traced.m.frontier_id == 2 and decision.greedy_frontier == 2
+    region = decision.levels[0]
+    assert region.level == "region"
+    kinds = {o.id: o.kind for o in region.options}
+    assert set(kinds.values()) <= {"region", "opening", "rest"} and "region" in kinds.values()
+    chosen = next(o for o in region.options if o.id == region.chosen)
+    assert chosen.visits > 0 and chosen.q_value is not None
+    assert chosen.q_value == max(o.q_value for o in region.options if o.q_value is not None)
+    for o in region.options:
+        assert o.weight >= 0 and 0 <= o.find <= 1 and o.search_m >= 0
+        assert (o.description is not None) == (o.kind == "region")
+    last = decision.levels[-1]                         # the frontier taken is the choice's
+    assert decision.frontier in next(o for o in last.options if o.id == last.chosen).frontiers
+    if decision.kind == "visit_zone":                  # the zone level ran inside r*
+        assert [lv.level for lv in decision.levels] == ["region", "zone"]
+        assert decision.levels[1].chosen == decision.node
+    msgspec.msgpack.decode(msgspec.msgpack.encode(decision), type=m.GraphDecision)

@@ -276,6 +276,49 @@ class PlannerSummaryRequest(Message):
     episode_uid: str
 
 
+class NodeOption(Message):
+    """One action of a level of hsg's search at one decision (:class:`GraphDecision`):
+    a region or zone of the scene graph, an ``opening`` (unexplored space beyond a
+    region's frontiers, issue 23) or the ``rest`` (r_u / z_u); its belief weight as given
+    to POUCT (not normalised), the probability that a visit finds the target there (q),
+    the travel from the agent and the search inside it (m), POUCT's Q and visit count
+    (``q_value`` None: never simulated), and the frontiers a visit would tour."""
+
+    id: str
+    kind: str
+    weight: float
+    find: float
+    travel_m: float | None              # None: out of reach from the agent on M_t
+    search_m: float
+    q_value: float | None
+    visits: int
+    description: str | None = None      # the scene graph's, for a region or zone
+    frontiers: list[int] = []           # the frontiers a visit tours (their ids)
+
+
+class GraphLevel(Message):
+    """One level's problem at a decision: ``region`` or ``zone``, its options and the one
+    POUCT chose."""
+
+    level: str
+    chosen: str
+    options: list[NodeOption]
+
+
+class GraphDecision(Message):
+    """One decision of hsg (``planner.hsg.trace``): the choice (``kind``, ``node``), the
+    frontier it set out for and the one greedy-semantic's rule picks from the same
+    frontiers, map and priors, and each level's problem. What a reader needs to see where
+    the search and greedy part ways, and why (``benchmarks/decision_trace.py``)."""
+
+    step: int
+    kind: str
+    node: str | None = None
+    frontier: int | None = None
+    greedy_frontier: int | None = None
+    levels: list[GraphLevel] = []
+
+
 class PlannerSummary(Message):
     """The planner's account of one episode (``planner/@rpc/summary``), stored beside the
     sim's metrics in ``episodes.jsonl``: each step's decision reason, counted
@@ -303,6 +346,8 @@ class PlannerSummary(Message):
     # TextInstanceNav (issue 25): the verifications (``verified``, ``rejected``,
     # ``verify_failed``) and the steps held for them (``holds``)
     instance: dict[str, int] = {}
+    # hsg's decisions one by one, with ``planner.hsg.trace`` (empty otherwise)
+    trace: list[GraphDecision] = []
 
 
 class PlannerDecision(Message):

@@ -14,7 +14,7 @@ The oracle is an agent of its own that follows the ground-truth field.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -75,7 +75,7 @@ class Agent(Protocol):
     def act(self, state: MapState) -> Decision:
         """The next action on the map (and pose) of this step."""
 
-    def summary(self) -> dict[str, dict[str, int]]:
+    def summary(self) -> dict[str, Any]:
         """The episode's counts beyond the decision reasons (e.g. choices by kind)."""
 
 
@@ -97,8 +97,8 @@ class FrontierChooser(Protocol):
         unreachable); ``from_agent``: the geodesic field (m) from the agent on the planning
         grid. None: no choice (the follower then falls back to the nearest frontier)."""
 
-    def summary(self) -> dict[str, dict[str, int]]:
-        """The episode's choice counts."""
+    def summary(self) -> dict[str, Any]:
+        """The episode's choice counts (and hsg's decision ``trace``)."""
 
 
 class TargetRule(Protocol):

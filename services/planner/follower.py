@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import msgspec
 import numpy as np
@@ -132,7 +133,7 @@ class FrontierFollower:
             self.target_rule.reset(task)
         self.instance.reset(task)
 
-    def summary(self) -> dict[str, dict[str, int]]:
+    def summary(self) -> dict[str, Any]:
         out = dict(self.chooser.summary())
         watchdogs = {"frontiers_given_up": self.m.gave_up,
                      "spots_given_up": len(self.m.dead_spots)}

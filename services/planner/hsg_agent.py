@@ -42,13 +42,15 @@ from __future__ import annotations
 import collections
 import logging
 import math
+from typing import Any
 
 import msgspec
 import numpy as np
 
-from hsgnav.contracts.messages import Frontier
+from hsgnav.contracts.messages import Frontier, GraphDecision, GraphLevel
 from services.planner.agent import Task
 from services.planner.belief import UNEXPLORED, belief, exploration_evidence, ig_threshold
+from services.planner.decision_trace import level_record
 from services.planner.follower import field_at, nearest_frontier, reachable
 from services.planner.graph_choice import (
     GREEDY_TIE_MARGIN,
@@ -102,6 +104,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     # regions or zones change, at least every replan_cap_steps
     replan: str = "events"
     replan_cap_steps: int = 50
+    # record every decision's options in the episode's PlannerSummary (``trace``;
+    # :mod:`.decision_trace`, benchmarks/decision_trace.py); changes no decision
+    trace: bool = False
 
     def __post_init__(self) -> None:
         if self.horizon < 0 or self.levels not in (1, 2) or self.num_sims < 1:
@@ -155,14 +160,19 @@ class Hsg:
         # frontiers, map and priors
         self.as_greedy: collections.Counter[str] = collections.Counter()
         self._decided_graph: tuple | None = None   # the graph's nodes at the last decision
+        self.trace: list[GraphDecision] = []       # with hs.trace: every decision
+        self._levels: list[GraphLevel] = []        # the levels of the decision being made
 
     @property
     def choice(self) -> tuple[str, str | None] | None:
         """The last decision's (kind, node)."""
         return self.commitment.choice
 
-    def summary(self) -> dict[str, dict[str, int]]:
-        return {"choices": dict(self.commitment.counts), "as_greedy": dict(self.as_greedy)}
+    def summary(self) -> dict[str, Any]:
+        out = {"choices": dict(self.commitment.counts), "as_greedy": dict(self.as_greedy)}
+        if self.hs.trace:
+            out["trace"] = list(self.trace)
+        return out
 
     def choose(self, state: MapState, candidates: list[Frontier],
                from_agent: np.ndarray) -> Frontier | None:
@@ -180,7 +190,26 @@ class Hsg:
             same = greedy is not None and greedy.id == best.id
             kind = self.choice[0] if self.choice else "none"
             self.as_greedy[f"{kind}/{'same' if same else 'different'}"] += 1
+            if self.hs.trace:
+                self.trace.append(GraphDecision(
+                    step=state.step, kind=kind, node=self.choice[1] if self.choice else None,
+                    frontier=best.id, greedy_frontier=None if greedy is None else greedy.id,
+                    levels=list(self._levels)))
         return best
+
+    def _on_decide(self, view: GraphView, members):
+        """The callback of :func:`hierarchical_select` that records each level's search
+        (``hs.trace``), None without a trace. ``members(level, action)``: the frontiers a
+        visit of the action tours."""
+        if not self.hs.trace:
+            return None
+
+        def describe(node_id: str) -> str | None:
+            node = view.nodes.get(node_id)
+            return None if node is None else node.description
+
+        return lambda level, problem, result: self._levels.append(level_record(
+            level, problem, result, describe, lambda a: (f.id for f in members(level, a))))
 
     def pick(self, state: MapState, candidates: list[Frontier],
              from_agent: np.ndarray) -> Choice | None:
@@ -193,6 +222,7 @@ class Hsg:
         # with nothing to walk to (seen on the 240-episode set: 259 steps of turning in
         # place in house_0009_ep005).
         candidates = reachable(state, candidates, from_agent)
+        self._levels = []
         if not candidates:
             return None
         if self.hs.unexplored == "nodes":
@@ -212,7 +242,14 @@ class Hsg:
             by_zone, _ = view.frontiers_by_node(in_region, "zone")
             return self._level(state, view, zones, by_zone, [], from_agent, seed_offset=1)
 
-        kind, node = hierarchical_select(level, zone_level)
+        def members(level_name: str, action: str) -> list[Frontier]:
+            if action == UNEXPLORED:
+                return outside
+            if level_name == "region":
+                return by_region.get(action, [])
+            return view.frontiers_by_node(candidates, "zone")[0].get(action, [])
+
+        kind, node = hierarchical_select(level, zone_level, self._on_decide(view, members))
         if kind == "visit_unexplored" and self.hs.unexplored == "prior":
             outside = self._most_promising(view, candidates)
         elif kind == "visit_unexplored" and self.hs.unexplored == "lookahead":
@@ -237,7 +274,8 @@ class Hsg:
         if region is None:
             return None
         kind, node = hierarchical_select(
-            region, levels.zone_level if self.hs.levels == 2 else lambda _: None)
+            region, levels.zone_level if self.hs.levels == 2 else lambda _: None,
+            self._on_decide(view, lambda _, action: levels.frontiers.get(action, [])))
         return Choice(kind, node, levels.frontiers[node if node is not None else UNEXPLORED])
 
     def _most_promising(self, view: GraphView, candidates: list[Frontier]) -> list[Frontier]:

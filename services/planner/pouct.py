@@ -234,7 +234,8 @@ HierarchicalChoice = (
 
 
 def hierarchical_select(
-    region: LevelProblem, zone_problem: Callable[[str], LevelProblem | None]
+    region: LevelProblem, zone_problem: Callable[[str], LevelProblem | None],
+    on_decide: Callable[[str, LevelProblem, SearchResult], None] | None = None,
 ) -> HierarchicalChoice:
     """Alg. 1: r* = POUCT over regions + r_u; r* = r_u -> go to the global frontier tour
     (("visit_unexplored", None)); r* one of the level's openings -> visit it
@@ -242,8 +243,16 @@ def hierarchical_select(
 
     Otherwise z* = POUCT over r*'s zones + z_u (``zone_problem(r*)``; ``None`` when r* has
     no zones yet); z* = z_u (or no zones) -> region-level search of r*, else visit z*.
+    ``on_decide(level, problem, result)``, "region" then "zone", sees each level's search
+    (a decision trace); it changes nothing.
     """
-    r_star = region.decide().action
+    def decide(level: str, problem: LevelProblem) -> str:
+        result = problem.decide()
+        if on_decide is not None:
+            on_decide(level, problem, result)
+        return result.action
+
+    r_star = decide("region", region)
     if r_star == region.unexplored:
         return ("visit_unexplored", None)
     if r_star in region.openings:
@@ -251,7 +260,7 @@ def hierarchical_select(
     zones = zone_problem(r_star)
     if zones is None:
         return ("visit_region", r_star)
-    z_star = zones.decide().action
+    z_star = decide("zone", zones)
     if z_star == zones.unexplored:
         return ("visit_region", r_star)
     return ("visit_zone", z_star)

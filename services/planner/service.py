@@ -167,6 +167,7 @@ class PlannerService(Service[PlannerConfig]):
             as_greedy=dict(sorted(chooser.get("as_greedy", {}).items())),
             watchdogs=dict(sorted(chooser.get("watchdogs", {}).items())),
             instance=dict(sorted(chooser.get("instance", {}).items())),
+            trace=list(chooser.get("trace", [])),
             act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90),
             answer_waits=dict(sorted(self._episode_waits().items())))
 

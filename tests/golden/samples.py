@@ -67,6 +67,15 @@ NODE = m.GraphNode(id="z0", layer="zone", centroid_xy_m=(1.0, 2.0), anchor_xy_m=
 META = m.AnswerMeta(backend="offline", model="commonsense-v1", latency_ms=1.25, cached=False)
 
 
+_OPTION = m.NodeOption(id="region:2", kind="region", weight=0.25, find=0.5, travel_m=6.5,
+                       search_m=3.0, q_value=4.75, visits=120, description="a bathroom",
+                       frontiers=[3, 4])
+_LEVEL = m.GraphLevel(level="region", chosen="region:2", options=[
+    _OPTION, m.NodeOption(id="opening:1", kind="opening", weight=0.5, find=0.7, travel_m=None,
+                          search_m=0.0, q_value=None, visits=0, frontiers=[5])])
+_DECISION = m.GraphDecision(step=40, kind="visit_region", node="region:2", frontier=3,
+                            greedy_frontier=5, levels=[_LEVEL])
+
 SAMPLES: dict[str, m.Message] = {
     "error_reply": m.ErrorReply(code=m.ErrorCode.BAD_REQUEST, message="invalid StepRequest",
                                 field="action", key="hsgnav/@v1/r/sim/@rpc/step"),
@@ -182,7 +191,11 @@ SAMPLES: dict[str, m.Message] = {
         choices={"visit_zone": 2, "visit_unexplored": 1},
         as_greedy={"visit_zone/same": 2, "visit_unexplored/different": 1},
         watchdogs={"frontiers_given_up": 1, "spots_given_up": 1},
-        act_ms_p50=3.5, act_ms_p90=12.25, answer_waits={"priors": 2}),
+        act_ms_p50=3.5, act_ms_p90=12.25, answer_waits={"priors": 2},
+        trace=[_DECISION]),
+    "node_option": _OPTION,
+    "graph_level": _LEVEL,
+    "graph_decision": _DECISION,
     "gateway_stats_request": m.GatewayStatsRequest(),
     "gateway_stats": m.GatewayStats(
         queue_depth=2, in_flight=1, max_queue=32, cache_hit_rate=0.5, cache_entries=10,

@@ -1,0 +1,87 @@
+"""benchmarks/decision_trace.py: where hsg's choice and greedy-semantic's part, from the
+decision traces of a run (``planner.hsg.trace``)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import msgspec
+
+from hsgnav.contracts import messages as m
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_script():
+    spec = importlib.util.spec_from_file_location(
+        "decision_trace", ROOT / "benchmarks" / "decision_trace.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def option(id_: str, kind: str, weight: float, travel: float, frontiers: list[int]):
+    return m.NodeOption(id=id_, kind=kind, weight=weight, find=0.7, travel_m=travel,
+                        search_m=2.0, q_value=1.0, visits=10, frontiers=frontiers)
+
+
+def write_run(tmp_path: Path) -> Path:
+    level = m.GraphLevel(level="region", chosen="opening:1", options=[
+        option("region:0", "region", 1.0, 3.0, [1, 2]),
+        option("opening:1", "opening", 3.0, 9.0, [3])])
+    decisions = {
+        "e0": [m.GraphDecision(step=12, kind="visit_unexplored", node="opening:1", frontier=3,
+                               greedy_frontier=1, levels=[level]),             # apart
+               m.GraphDecision(step=30, kind="visit_region", node="region:0", frontier=2,
+                               greedy_frontier=1, levels=[msgspec.structs.replace(
+                                   level, chosen="region:0")])],               # same option
+        "e1": [m.GraphDecision(step=12, kind="visit_region", node="region:0", frontier=1,
+                               greedy_frontier=1, levels=[level])],            # as greedy
+    }
+    run = tmp_path / "hsg"
+    run.mkdir()
+    lines = [json.dumps({"episode": {"episode_id": e}, "metrics": None,
+                         "planner": {"episode_uid": f"{e}.1", "agent": "hsg", "steps": 40,
+                                     "trace": msgspec.to_builtins(ds)}})
+             for e, ds in decisions.items()]
+    lines.append(json.dumps({"episode": {"episode_id": "e2"}, "planner": None}))  # none
+    (run / "episodes.jsonl").write_text("\n".join(lines) + "\n")
+    return run
+
+
+def test_the_summary_counts_where_hsg_and_greedy_part_and_on_what(tmp_path, capsys):
+    assert load_script().main([str(write_run(tmp_path))]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("2 episodes, 3 decisions; set out for another frontier than "
+                          "greedy-semantic's: 2")
+    assert "| visit_region | 2 | 1 |" in out and "| visit_unexplored | 1 | 1 |" in out
+    assert ("Where they part: 2 decisions; greedy's frontier in hsg's option (the tour's "
+            "order only): 1; in another option: 1; in none: 0.") in out
+    assert "| belief share w / Σw | 0.75 | 0.25 |" in out
+    assert "| travel m | 9 | 3 |" in out
+    assert ("hsg's option had the larger belief share in 1 of 1, the shorter travel in 0; "
+            "options (hsg's over greedy's): opening over region 1") in out
+
+
+def test_one_episode_is_printed_decision_by_decision(tmp_path, capsys):
+    script = load_script()
+    run = write_run(tmp_path)
+    assert script.main([str(run), "--episode", "e0"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("step 12: visit_unexplored opening:1 -> frontier 3 "
+                          "(greedy-semantic's: 1)")
+    assert "| **opening:1** | opening | - | 0.750 | 0.70 | 9.0 | 2.0 | 1.00 | 10 | 3 |" in out
+    assert script.main([str(run), "--episode", "e9"]) == 2
+    assert "episode 'e9' has no trace" in capsys.readouterr().err
+
+
+def test_a_run_without_traces_is_one_line_and_exit_2(tmp_path, capsys):
+    run = tmp_path / "fbe"
+    run.mkdir()
+    (run / "episodes.jsonl").write_text(json.dumps({"episode": {"episode_id": "e0"},
+                                                    "planner": {"steps": 3}}) + "\n")
+    assert load_script().main([str(run)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "planner.hsg.trace=true" in err
