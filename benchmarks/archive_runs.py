@@ -15,7 +15,9 @@ the copy as on the original:
   recorded it, from the same ``.venv`` on the same machine, and says so in
   ``environment_source``);
 - ``OUT/NAME/episodes.jsonl`` without the per-step trajectories (about four fifths of the
-  size; the pictures are drawn from them, no table is);
+  size; the pictures are drawn from them), each line with ``path`` in their place where
+  the episode had one: the distinct 1 m cells walked and the share walked again
+  (:func:`hsgnav.metrics.path_coverage`, for ``eval_stats.py``);
 - for a run made before each episode's planner summary went into ``episodes.jsonl``
   (``planner``, session 16), ``OUT/logs/NAME/w0/planner.log``: the planner's one summary
   line per episode (decisions, the graph agents' choices, ``as greedy-semantic``) from
@@ -37,6 +39,12 @@ import json
 import re
 import sys
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from hsgnav.metrics import path_coverage  # noqa: E402
 
 SUMMARY_LINE = re.compile(r" services\.planner\.service: episode \S+: \d+ steps; decisions ")
 DROPPED = ("trajectory_xy_m",)
@@ -81,6 +89,9 @@ def archived_episodes(text: str) -> str:
             row = json.loads(line)
         except json.JSONDecodeError as exc:
             raise ArchiveError(f"episodes.jsonl line {i + 1}: not JSON ({exc})") from exc
+        trajectory = (row.get("metrics") or {}).get("trajectory_xy_m")
+        if trajectory:          # what the tables read of it, before it is dropped
+            row["path"] = path_coverage(trajectory)
         for key in DROPPED:
             (row.get("metrics") or {}).pop(key, None)
         out.append(json.dumps(row, sort_keys=True) + "\n")

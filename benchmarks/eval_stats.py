@@ -38,6 +38,9 @@ counts only if it came by step N, SPL 0 otherwise; valid because no planner deci
 the budget: ``max_steps`` appears nowhere in ``services/planner``), and per pair the paired
 differences with the report's bootstrap intervals (:func:`within_steps_lines`).
 
+Per run, the path coverage (:func:`coverage_lines`): how much of its walk went over ground
+walked before, over all episodes and those that ran out of steps.
+
 For every agent: its ``wait`` decisions (turning in place because no frontier can be
 walked to) and its ``recover`` and ``squeeze`` ones (steps on the thinner map, the last
 resort).
@@ -170,6 +173,43 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
                             else "- | -")
                          + f" | {both} | {only_a} | {only_b} |")
     return lines
+
+
+def coverage(row: dict) -> dict[str, float] | None:
+    """The episode's path coverage: archived (``path``) or from its trajectory."""
+    from hsgnav.metrics import path_coverage
+
+    if row.get("path"):
+        return row["path"]
+    trajectory = row["metrics"].get("trajectory_xy_m")
+    return path_coverage(trajectory) if trajectory else None
+
+
+def coverage_lines(runs: dict[str, dict]) -> list[str]:
+    """Per run, the medians of :func:`hsgnav.metrics.path_coverage` over its episodes and
+    over those that ran out of steps without success (a search that oscillates re-walks
+    its path and covers few cells); runs without trajectories are left out."""
+    lines = []
+    for name, rows in runs.items():
+        cover = {e: c for e, r in rows.items() if (c := coverage(r)) is not None}
+        if not cover:
+            continue
+        out = [e for e in cover if not rows[e]["metrics"]["success"]
+               and rows[e]["metrics"].get("end_reason") == "max_steps"]
+
+        def medians(ids: list[str], cover: dict = cover) -> str:
+            if not ids:
+                return "0 | - | -"
+            return (f"{len(ids)} | {statistics.median(cover[e]['rewalked'] for e in ids):.2f} | "
+                    f"{statistics.median(cover[e]['cells'] for e in ids):.0f}")
+
+        lines.append(f"| {name} | {medians(list(cover))} | {medians(out)} |")
+    if not lines:
+        return []
+    return (["Path coverage (1 m cells; medians): the share of the walk over cells walked "
+             "before, and the distinct cells:", "",
+             "| run | episodes | re-walked | cells | out of steps | re-walked | cells |",
+             "|---|---:|---:|---:|---:|---:|---:|"] + lines)
 
 
 def breakdown_lines(runs: dict[str, dict]) -> list[str]:
@@ -326,6 +366,10 @@ def main(argv: list[str] | None = None) -> None:
     if table:
         print()
         print("\n".join(table))
+    paths = coverage_lines(runs)
+    if paths:
+        print()
+        print("\n".join(paths))
     reasons = {name: decisions(d, set(runs[name])) for name, d in zip(runs, args.runs,
                                                                       strict=True)}
     if any(reasons.values()):

@@ -207,3 +207,26 @@ def failure_counts(metrics) -> dict[str, int]:
         counts[failure_category(m)] += 1
         counts["budget_exhausted"] += int(budget_exhausted(m))
     return counts
+
+
+PATH_CELL_M = 1.0   # the grid of path_coverage: about a step's reach around the agent
+
+
+def path_coverage(trajectory_xy_m, cell_m: float = PATH_CELL_M) -> dict[str, float]:
+    """How much of a walk went over ground it had walked before: the trajectory as a
+    sequence of ``cell_m`` grid cells (consecutive repeats merged, so turning in place
+    counts once), ``cells`` the distinct ones and ``rewalked`` the share of entries into a
+    cell already entered. A search that oscillates between two ends of a corridor re-walks
+    most of its path and covers few cells."""
+    seen: set[tuple[int, int]] = set()
+    previous = None
+    entries = again = 0
+    for x, y in trajectory_xy_m:
+        cell = (math.floor(x / cell_m), math.floor(y / cell_m))
+        if cell == previous:
+            continue
+        entries += 1
+        again += cell in seen
+        seen.add(cell)
+        previous = cell
+    return {"cells": len(seen), "rewalked": again / entries if entries else 0.0}

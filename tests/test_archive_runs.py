@@ -50,6 +50,9 @@ def test_the_archive_keeps_the_tables_and_drops_the_trajectories(tmp_path, capsy
     a, b = load_run(out / "a"), load_run(out / "b")
     assert a.metrics[0].trajectory_xy_m == []
     assert load_run(src / "a").metrics[0].trajectory_xy_m != []
+    archived = [json.loads(x) for x in (out / "a" / "episodes.jsonl").read_text().splitlines()]
+    assert archived[0]["path"] == {"cells": 1, "rewalked": 0.0}   # both points in one cell
+    assert "path" not in archived[1]                               # it had no trajectory
     assert [m.success for m in a.metrics] == [True, False]
     assert paired_differences(a, b) == paired_differences(load_run(src / "a"),
                                                           load_run(src / "b"))

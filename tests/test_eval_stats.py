@@ -268,3 +268,21 @@ def test_hsg_is_compared_with_every_run_where_its_choice_differed_from_greedys()
     assert rows["never differs"].split(" | ")[2:5] == ["1", "+0.0", "+0.000 |"]
     # greedy-semantic has no as_greedy: it is only ever the second of a pair
     assert not any(line.startswith("| greedy-semantic − ") for line in lines)
+
+
+def test_path_coverage_comes_from_the_trajectory_or_the_archive(tmp_path, capsys):
+    """A corridor walked there and back re-walks half its entries; an archived line brings
+    the same figures in ``path`` (benchmarks/archive_runs.py) without the trajectory."""
+    import json
+
+    write_run(tmp_path, "a", "fbe", {}, {"e0": "success", "e1": "never"})
+    path = tmp_path / "a" / "episodes.jsonl"
+    rows = [json.loads(line) for line in path.open()]
+    rows[0]["metrics"]["trajectory_xy_m"] = [[0.5, 0.5], [1.5, 0.5], [0.5, 0.5]]
+    rows[1]["metrics"].pop("trajectory_xy_m", None)
+    rows[1]["path"] = {"cells": 30, "rewalked": 0.6}
+    path.write_text("".join(json.dumps(r) + "\n" for r in rows))
+    script = load_script()
+    lines = script.coverage_lines({"a": script.load(tmp_path / "a")})
+    # e0: entries 0, 1, 0 -> 1 of 3 again, 2 cells; e1 archived; e1 ran out of steps
+    assert lines[-1] == "| a | 2 | 0.47 | 16 | 1 | 0.60 | 30 |"

@@ -192,3 +192,17 @@ def test_a_wrong_stop_is_a_stop_that_is_not_a_success():
     assert is_wrong_stop(stop_by_reason)        # end_reason "stop" without stop_called
     share = summarize([stopped_short, reached, out_of_steps, stop_by_reason])["overall"]
     assert share["wrong_stop"]["mean"] == 0.5
+
+
+def test_path_coverage_counts_cells_walked_again_not_turns_in_place():
+    from hsgnav.metrics import path_coverage
+
+    assert path_coverage([]) == {"cells": 0, "rewalked": 0.0}
+    # out along a corridor and back: 0.5 -> 3.5 m in x, then back to 0.5; turning in place
+    # at the far end repeats a point (one entry)
+    there = [(0.5 + 0.25 * i, 0.5) for i in range(13)]
+    walk = there + [there[-1]] * 3 + there[::-1]
+    cover = path_coverage(walk)
+    # cells x = 0, 1, 2, 3 out (4 entries), then 2, 1, 0 again (3 entries, all seen)
+    assert cover == {"cells": 4, "rewalked": 3 / 7}
+    assert path_coverage(walk, cell_m=10.0) == {"cells": 1, "rewalked": 0.0}
