@@ -13,10 +13,18 @@ decision (the one whose option holds the frontier taken), hsg's option against *
 option*, the option of the same level whose tour holds greedy-semantic's frontier:
 
 - ``same option``: greedy's frontier is in the option hsg chose (they differ in the order
-  of the tour only);
+  of the tour only); else greedy's option is the one of the same kind as hsg's (an opening
+  against an opening: a frontier is in its region's option and in one of its openings),
+  else any but the rest;
 - otherwise the medians of hsg's and greedy's option's belief share (w / Σw), find
   probability, travel and search (m), and how often hsg's option had the larger share
   (the search bet on the belief), the shorter travel, or neither.
+
+With ``--episodes FILE --scenes DIR`` (the run's), also whether the bets were good: at each
+decision where the two frontiers differ, the geodesic distance on the house's true
+navigable grid from each frontier's view point to the nearest view point of a goal object
+(the sim's rule, its default settings), and how often hsg's frontier was the nearer. This
+reads the houses' ground truth, as the sim's metrics do; the agent never does.
 
 With ``--episode ID``: every decision of that episode, each level as a table.
 """
@@ -72,12 +80,66 @@ def parting(decision: GraphDecision) -> dict[str, Any] | None:
         return None
     if decision.greedy_frontier in mine.frontiers:
         return {"same_option": True}
-    theirs = [o for o in level.options if decision.greedy_frontier in o.frontiers
-              and o.kind != "rest"] or [o for o in level.options
-                                        if decision.greedy_frontier in o.frontiers]
+    holding = [o for o in level.options if decision.greedy_frontier in o.frontiers]
+    # a frontier is in its region's option and in an opening of that region: compare like
+    # with like where one can, then anything but the rest (r_u, z_u), then the rest
+    theirs = ([o for o in holding if o.kind == mine.kind]
+              or [o for o in holding if o.kind != "rest"] or holding)
     if not theirs:
         return {"same_option": False, "greedy": None, "hsg": mine, "level": level}
     return {"same_option": False, "greedy": theirs[0], "hsg": mine, "level": level}
+
+
+def goal_distances(traces: dict[str, list[GraphDecision]], episodes: Path, scenes: Path
+                   ) -> dict[tuple[str, int], tuple[float, float]]:
+    """(episode id, decision step) -> the geodesic distances (m) from hsg's frontier and
+    from greedy-semantic's to the nearest goal view point, where the two differ and both
+    are known (module docstring)."""
+    from hsgnav.episodes.model import load_episodes
+    from hsgnav.nav.geodesic import distance_field, geodesic_distance_xy
+    from hsgnav.nav.grid import build_nav_grid
+    from hsgnav.nav.viewpoints import goal_view_points
+    from hsgnav.scene.model import load_scene
+    from services.sim.core import SimSettings
+
+    s = SimSettings()
+    specs = {e.episode_id: e for e in load_episodes(episodes)}
+    grids: dict[str, Any] = {}
+    out = {}
+    for episode_id, decisions in sorted(traces.items()):
+        spec = specs.get(episode_id)
+        apart = [d for d in decisions if d.frontier_xy_m is not None
+                 and d.greedy_xy_m is not None and d.frontier != d.greedy_frontier]
+        if spec is None or not apart:
+            continue
+        if spec.scene_id not in grids:
+            scene = load_scene(scenes / f"{spec.scene_id}.scene.json")
+            grids[spec.scene_id] = (scene, build_nav_grid(
+                scene, cell_m=s.grid_cell_m, agent_radius_m=s.agent_radius_m,
+                agent_height_m=s.agent_height_m))
+        scene, grid = grids[spec.scene_id]
+        field = distance_field(grid, goal_view_points(
+            grid, scene, spec.goal_object_ids, max_distance_m=s.view_point_distance_m))
+        for d in apart:
+            out[(episode_id, d.step)] = (geodesic_distance_xy(grid, field, *d.frontier_xy_m),
+                                         geodesic_distance_xy(grid, field, *d.greedy_xy_m))
+    return out
+
+
+def bet_lines(distances: dict[tuple[str, int], tuple[float, float]]) -> list[str]:
+    import math
+
+    known = [(a, b) for a, b in distances.values() if math.isfinite(a) and math.isfinite(b)]
+    if not known:
+        return []
+    nearer = sum(a < b for a, b in known)
+    farther = sum(a > b for a, b in known)
+    return ["", f"Where the frontiers differ ({len(known)} decisions with both distances "
+            f"known): hsg's frontier nearer a goal view point in {nearer}, greedy-semantic's "
+            f"in {farther}, level in {len(known) - nearer - farther}; median distance "
+            f"hsg's {statistics.median(a for a, _ in known):.1f} m, greedy-semantic's "
+            f"{statistics.median(b for _, b in known):.1f} m, median difference "
+            f"{statistics.median(a - b for a, b in known):+.1f} m."]
 
 
 def _median(values: list[float]) -> str:
@@ -151,7 +213,12 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("run", type=Path, help="an hsg run directory (OUT/NAME)")
     ap.add_argument("--episode", help="print this episode's decisions one by one")
+    ap.add_argument("--episodes", type=Path, help="the run's episode file (with --scenes: "
+                    "the distances to the goal, module docstring)")
+    ap.add_argument("--scenes", type=Path, help="the run's scenes folder")
     args = ap.parse_args(argv)
+    if (args.episodes is None) != (args.scenes is None):
+        ap.error("--episodes and --scenes go together")
     if not (args.run / "episodes.jsonl").is_file():
         print(f"decision_trace: no episodes.jsonl in {args.run}", file=sys.stderr)
         return 2
@@ -167,7 +234,10 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         print("\n".join(episode_lines(traces[args.episode])).lstrip("\n"))
         return 0
-    print("\n".join(summary_lines(traces)))
+    lines = summary_lines(traces)
+    if args.episodes is not None:
+        lines += bet_lines(goal_distances(traces, args.episodes, args.scenes))
+    print("\n".join(lines))
     return 0
 
 

@@ -85,3 +85,41 @@ def test_a_run_without_traces_is_one_line_and_exit_2(tmp_path, capsys):
     assert load_script().main([str(run)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "planner.hsg.trace=true" in err
+
+
+def test_greedys_option_is_of_the_same_kind_as_hsgs_where_one_holds_its_frontier():
+    """Frontier 1 is in region 0's option and in its opening u:0; hsg took opening u:9:
+    greedy's option is u:0 (an opening against an opening), not the region."""
+    level = m.GraphLevel(level="region", chosen="u:9", options=[
+        option("region:0", "region", 1.0, 3.0, [1, 2]),
+        option("u:0", "opening", 2.0, 3.5, [1]),
+        option("u:9", "opening", 3.0, 9.0, [7])])
+    decision = m.GraphDecision(step=5, kind="visit_unexplored", node="u:9", frontier=7,
+                               greedy_frontier=1, levels=[level])
+    part = load_script().parting(decision)
+    assert (part["hsg"].id, part["greedy"].id) == ("u:9", "u:0")
+
+
+def test_the_bets_are_scored_by_the_distance_to_the_goal_on_the_true_grid(tmp_path, capsys):
+    """Episode e0 of two_rooms looks for the bed at (7.8, 2.0): at step 12 hsg set out for
+    a frontier beside it and greedy-semantic's rule for one by the start; at step 30 the
+    other way round."""
+    level = m.GraphLevel(level="region", chosen="u:1", options=[
+        option("u:0", "opening", 1.0, 3.0, [1]), option("u:1", "opening", 2.0, 6.0, [2])])
+    near, far = (6.0, 2.0), (1.0, 1.0)          # a view point of the bed; 5.05 m from one
+    decisions = [m.GraphDecision(step=12, kind="visit_unexplored", node="u:1", frontier=2,
+                                 greedy_frontier=1, levels=[level], frontier_xy_m=near,
+                                 greedy_xy_m=far),
+                 m.GraphDecision(step=30, kind="visit_unexplored", node="u:0", frontier=1,
+                                 greedy_frontier=2, levels=[msgspec.structs.replace(
+                                     level, chosen="u:0")], frontier_xy_m=far,
+                                 greedy_xy_m=near)]
+    script = load_script()
+    distances = script.goal_distances({"e0": decisions}, ROOT / "tests" / "data" /
+                                      "two_rooms.episodes.json", ROOT / "tests" / "data")
+    (a12, b12), (a30, b30) = distances[("e0", 12)], distances[("e0", 30)]
+    assert a12 == 0.0 and b12 > 5.0 and (a30, b30) == (b12, a12)
+    line = script.bet_lines(distances)[-1]
+    assert line.startswith("Where the frontiers differ (2 decisions with both distances "
+                           "known): hsg's frontier nearer a goal view point in 1, "
+                           "greedy-semantic's in 1, level in 0")

@@ -347,6 +347,7 @@ def test_the_decision_trace_records_each_levels_options_and_changes_nothing(mode
     decision = trace[0]
     assert (decision.kind, decision.node) == traced.chooser.choice
     assert decision.frontier == traced.m.frontier_id == 2 and decision.greedy_frontier == 2
+    assert decision.frontier_xy_m == decision.greedy_xy_m == (6.0, 4.5)   # frontier 2's
     region = decision.levels[0]
     assert region.level == "region"
     kinds = {o.id: o.kind for o in region.options}

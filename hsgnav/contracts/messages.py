@@ -317,6 +317,8 @@ class GraphDecision(Message):
     frontier: int | None = None
     greedy_frontier: int | None = None
     levels: list[GraphLevel] = []
+    frontier_xy_m: tuple[float, float] | None = None     # the view points of the two
+    greedy_xy_m: tuple[float, float] | None = None
 
 
 class PlannerSummary(Message):

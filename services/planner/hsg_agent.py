@@ -194,7 +194,8 @@ class Hsg:
                 self.trace.append(GraphDecision(
                     step=state.step, kind=kind, node=self.choice[1] if self.choice else None,
                     frontier=best.id, greedy_frontier=None if greedy is None else greedy.id,
-                    levels=list(self._levels)))
+                    levels=list(self._levels), frontier_xy_m=best.viewpoint_xy_m,
+                    greedy_xy_m=None if greedy is None else greedy.viewpoint_xy_m))
         return best
 
     def _on_decide(self, view: GraphView, members):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import msgspec
 import numpy as np
 
 from hsgnav.contracts import encode
@@ -75,6 +76,8 @@ _LEVEL = m.GraphLevel(level="region", chosen="region:2", options=[
                           search_m=0.0, q_value=None, visits=0, frontiers=[5])])
 _DECISION = m.GraphDecision(step=40, kind="visit_region", node="region:2", frontier=3,
                             greedy_frontier=5, levels=[_LEVEL])
+_DECISION_XY = msgspec.structs.replace(_DECISION, frontier_xy_m=(1.5, 2.0),
+                                       greedy_xy_m=(4.0, -0.5))
 
 SAMPLES: dict[str, m.Message] = {
     "error_reply": m.ErrorReply(code=m.ErrorCode.BAD_REQUEST, message="invalid StepRequest",
@@ -195,7 +198,7 @@ SAMPLES: dict[str, m.Message] = {
         trace=[_DECISION]),
     "node_option": _OPTION,
     "graph_level": _LEVEL,
-    "graph_decision": _DECISION,
+    "graph_decision": _DECISION_XY,
     "gateway_stats_request": m.GatewayStatsRequest(),
     "gateway_stats": m.GatewayStats(
         queue_depth=2, in_flight=1, max_queue=32, cache_hit_rate=0.5, cache_entries=10,
