@@ -20,10 +20,15 @@ option*, the option of the same level whose tour holds greedy-semantic's frontie
   probability, travel and search (m), and how often hsg's option had the larger share
   (the search bet on the belief), the shorter travel, or neither.
 
+And how often two options of a level tour exactly the same frontiers (an explored region
+whose frontiers all open onto one opening: the same walk under two beliefs).
+
 With ``--episodes FILE --scenes DIR`` (the run's), also whether the bets were good: at each
 decision where the two frontiers differ, the geodesic distance on the house's true
 navigable grid from each frontier's view point to the nearest view point of a goal object
-(the sim's rule, its default settings), and how often hsg's frontier was the nearer. This
+(the sim's rule, its default settings; a view point off that grid is read at the nearest
+navigable cell within 0.5 m, :func:`near_field`), and how often hsg's frontier was the
+nearer. This
 reads the houses' ground truth, as the sim's metrics do; the agent never does.
 
 With ``--episode ID``: every decision of that episode, each level as a table.
@@ -34,12 +39,14 @@ from __future__ import annotations
 import argparse
 import collections
 import json
+import math
 import statistics
 import sys
 from pathlib import Path
 from typing import Any
 
 import msgspec
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # run as a script from a checkout
@@ -90,13 +97,16 @@ def parting(decision: GraphDecision) -> dict[str, Any] | None:
     return {"same_option": False, "greedy": theirs[0], "hsg": mine, "level": level}
 
 
+NEAR_M = 0.5      # near_field's reach: about the agent's width and a cell of the map's
+
+
 def goal_distances(traces: dict[str, list[GraphDecision]], episodes: Path, scenes: Path
                    ) -> dict[tuple[str, int], tuple[float, float]]:
     """(episode id, decision step) -> the geodesic distances (m) from hsg's frontier and
     from greedy-semantic's to the nearest goal view point, where the two differ and both
     are known (module docstring)."""
     from hsgnav.episodes.model import load_episodes
-    from hsgnav.nav.geodesic import distance_field, geodesic_distance_xy
+    from hsgnav.nav.geodesic import distance_field
     from hsgnav.nav.grid import build_nav_grid
     from hsgnav.nav.viewpoints import goal_view_points
     from hsgnav.scene.model import load_scene
@@ -121,14 +131,30 @@ def goal_distances(traces: dict[str, list[GraphDecision]], episodes: Path, scene
         field = distance_field(grid, goal_view_points(
             grid, scene, spec.goal_object_ids, max_distance_m=s.view_point_distance_m))
         for d in apart:
-            out[(episode_id, d.step)] = (geodesic_distance_xy(grid, field, *d.frontier_xy_m),
-                                         geodesic_distance_xy(grid, field, *d.greedy_xy_m))
+            out[(episode_id, d.step)] = (near_field(grid, field, d.frontier_xy_m),
+                                         near_field(grid, field, d.greedy_xy_m))
     return out
 
 
-def bet_lines(distances: dict[tuple[str, int], tuple[float, float]]) -> list[str]:
-    import math
+def near_field(grid, field, xy: tuple[float, float], radius_m: float = NEAR_M) -> float:
+    """The field at ``xy``, or, where that cell is off the true navigable grid (a view point
+    the agent's map took for free, by an obstacle the map had not seen), its least value
+    plus the straight distance over the navigable cells within ``radius_m``; inf beyond."""
+    row, col = grid.world_to_cell(*xy)
+    if grid.in_bounds(row, col) and math.isfinite(field[row, col]):
+        return float(field[row, col])
+    k = int(math.ceil(radius_m / grid.cell_m))
+    r0, r1 = max(row - k, 0), min(row + k + 1, grid.shape[0])
+    c0, c1 = max(col - k, 0), min(col + k + 1, grid.shape[1])
+    if r0 >= r1 or c0 >= c1:
+        return math.inf
+    rows, cols = np.mgrid[r0:r1, c0:c1]
+    reach = np.hypot(rows - row, cols - col) * grid.cell_m
+    values = np.where(reach <= radius_m, field[r0:r1, c0:c1] + reach, np.inf)
+    return float(values.min())
 
+
+def bet_lines(distances: dict[tuple[str, int], tuple[float, float]]) -> list[str]:
     known = [(a, b) for a, b in distances.values() if math.isfinite(a) and math.isfinite(b)]
     if not known:
         return []
@@ -162,6 +188,15 @@ def summary_lines(traces: dict[str, list[GraphDecision]]) -> list[str]:
              f"frontier than greedy-semantic's: {sum(differ.values())}", "",
              "| choice | decisions | other frontier than greedy's |", "|---|---:|---:|"]
     lines += [f"| {k} | {n} | {differ[k]} |" for k, n in by_kind.most_common()]
+    levels = [lv for d in decisions for lv in d.levels]
+    twins = sum(len({tuple(o.frontiers) for o in lv.options}) < len(lv.options)
+                for lv in levels)
+    chosen_twin = sum(
+        sum(o.frontiers == chosen.frontiers for o in lv.options) > 1
+        for lv in levels for chosen in lv.options if chosen.id == lv.chosen)
+    lines += ["", f"Levels with two options that tour the same frontiers (a region and its "
+              f"opening, say: one walk, two beliefs): {twins} of {len(levels)}; the chosen "
+              f"option one of them: {chosen_twin}."]
     same = sum(p["same_option"] for p in parts)
     apart = [p for p in parts if not p["same_option"] and p["greedy"] is not None]
     lines += ["", f"Where they part: {len(parts)} decisions; greedy's frontier in hsg's "

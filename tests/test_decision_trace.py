@@ -57,6 +57,10 @@ def test_the_summary_counts_where_hsg_and_greedy_part_and_on_what(tmp_path, caps
     assert out.startswith("2 episodes, 3 decisions; set out for another frontier than "
                           "greedy-semantic's: 2")
     assert "| visit_region | 2 | 1 |" in out and "| visit_unexplored | 1 | 1 |" in out
+    # every level: region:0 tours 1 2, opening:1 tours 3: no twins
+    assert ("Levels with two options that tour the same frontiers (a region and its "
+            "opening, say: one walk, two beliefs): 0 of 3; the chosen option one of them: "
+            "0.") in out
     assert ("Where they part: 2 decisions; greedy's frontier in hsg's option (the tour's "
             "order only): 1; in another option: 1; in none: 0.") in out
     assert "| belief share w / Σw | 0.75 | 0.25 |" in out
@@ -123,3 +127,22 @@ def test_the_bets_are_scored_by_the_distance_to_the_goal_on_the_true_grid(tmp_pa
     assert line.startswith("Where the frontiers differ (2 decisions with both distances "
                            "known): hsg's frontier nearer a goal view point in 1, "
                            "greedy-semantic's in 1, level in 0")
+
+
+def test_a_view_point_off_the_true_grid_is_read_at_the_nearest_navigable_cell():
+    """(6.9, 2.0) is about 0.1 m inside the (turned) bed's inflated footprint (the map had
+    not seen that corner): read there, at a view point of the bed; the bed's centre is out
+    of reach."""
+    from hsgnav.nav.geodesic import distance_field
+    from hsgnav.nav.grid import build_nav_grid
+    from hsgnav.nav.viewpoints import goal_view_points
+    from hsgnav.scene.model import load_scene
+
+    script = load_script()
+    scene = load_scene(ROOT / "tests" / "data" / "two_rooms.scene.json")
+    grid = build_nav_grid(scene, cell_m=0.05, agent_radius_m=0.18, agent_height_m=0.88)
+    field = distance_field(grid, goal_view_points(grid, scene, ["o2"], max_distance_m=1.0))
+    assert not grid.is_navigable_xy(6.9, 2.0)
+    assert 0.0 < script.near_field(grid, field, (6.9, 2.0)) <= 0.2
+    assert script.near_field(grid, field, (7.8, 2.0)) == float("inf")
+    assert script.near_field(grid, field, (6.0, 2.0)) == 0.0
