@@ -20,7 +20,9 @@ option*, the option of the same level whose tour holds greedy-semantic's frontie
   probability, travel and search (m), and how often hsg's option had the larger share
   (the search bet on the belief), the shorter travel, or neither.
 
-And how often two options of a level tour exactly the same frontiers (an explored region
+How often the region level left its previous choice while that was still an option, and
+by how much Q the new choice led. And how often two options of a level tour exactly the
+same frontiers (an explored region
 whose frontiers all open onto one opening: the same walk under two beliefs).
 
 With ``--episodes FILE --scenes DIR`` (the run's), also whether the bets were good: at each
@@ -197,6 +199,27 @@ def summary_lines(traces: dict[str, list[GraphDecision]]) -> list[str]:
     lines += ["", f"Levels with two options that tour the same frontiers (a region and its "
               f"opening, say: one walk, two beliefs): {twins} of {len(levels)}; the chosen "
               f"option one of them: {chosen_twin}."]
+    switches, kept, gaps = 0, 0, []
+    for ds in traces.values():
+        for before, now in zip(ds, ds[1:], strict=False):
+            if not (before.levels and now.levels):
+                continue
+            options = {o.id: o for o in now.levels[0].options}
+            old = options.get(before.levels[0].chosen)
+            if old is None:
+                continue
+            if now.levels[0].chosen == old.id:
+                kept += 1
+                continue
+            switches += 1
+            new = options[now.levels[0].chosen]
+            if new.q_value is not None and old.q_value is not None:
+                gaps.append(new.q_value - old.q_value)
+    if switches + kept:
+        lines += [f"Region-level choices while the previous one was still an option: kept "
+                  f"{kept}, switched {switches} (median Q of the new over the old "
+                  f"{_median(gaps)}: what the search saw change, not its noise, where that "
+                  "is large)."]
     same = sum(p["same_option"] for p in parts)
     apart = [p for p in parts if not p["same_option"] and p["greedy"] is not None]
     lines += ["", f"Where they part: {len(parts)} decisions; greedy's frontier in hsg's "

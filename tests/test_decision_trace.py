@@ -61,6 +61,9 @@ def test_the_summary_counts_where_hsg_and_greedy_part_and_on_what(tmp_path, caps
     assert ("Levels with two options that tour the same frontiers (a region and its "
             "opening, say: one walk, two beliefs): 0 of 3; the chosen option one of them: "
             "0.") in out
+    # e0: step 12 chose opening:1, step 30 region:0 with opening:1 still there (Q 1.0 each)
+    assert ("Region-level choices while the previous one was still an option: kept 0, "
+            "switched 1 (median Q of the new over the old 0:") in out
     assert ("Where they part: 2 decisions; greedy's frontier in hsg's option (the tour's "
             "order only): 1; in another option: 1; in none: 0.") in out
     assert "| belief share w / Σw | 0.75 | 0.25 |" in out
