@@ -119,3 +119,30 @@ def test_frontiers_that_see_nothing_new_make_nodes_a_visit_cannot_find_anything_
     assert all(q == 0.0 for a, q in finds.items() if not a.startswith("u:"))
     assert region.decide().action in finds
     assert agent.act(state).reason == "explore"
+
+
+def test_twins_merge_into_the_graph_node_keeping_the_expected_find_mass():
+    """planner.hsg.twins=merge: a region and an opening that tour the same frontiers 1, 2
+    become the region, weight 0.2 + 0.6 and q = (0.2·0.3 + 0.6·0.7) / 0.8 = 0.6; an
+    opening of its own stays as it was, in order."""
+    from services.planner.node_levels import _Node, merge_twins
+
+    f1, f2, f3 = frontier(1, 1.0, 1.0), frontier(2, 2.0, 1.0), frontier(3, 5.0, 5.0)
+    merged = merge_twins([_Node("u:r0:0", [f2, f1], 0.6, 0.7, None),
+                          _Node("r0", [f1, f2], 0.2, 0.3, (1.5, 1.0)),
+                          _Node("u:1", [f3], 0.2, 0.7, None)])
+    assert [(n.id, n.point) for n in merged] == [("r0", (1.5, 1.0)), ("u:1", None)]
+    assert merged[0].weight == pytest.approx(0.8) and merged[0].find == pytest.approx(0.6)
+    assert merged[1] == _Node("u:1", [f3], 0.2, 0.7, None)
+
+
+def test_with_twins_merged_no_two_options_of_a_level_tour_the_same_frontiers():
+    merge = msgspec.structs.replace(NODES, twins="merge", trace=True)
+    for target in ("toilet", "armchair"):
+        agent, state = setup(target, pose_x=4.0, hsg=merge)
+        agent.act(state)
+        for level in agent.chooser.summary()["trace"][0].levels:
+            tours = [tuple(o.frontiers) for o in level.options]
+            assert len(set(tours)) == len(tours), (target, level.level, tours)
+    with pytest.raises(ValueError, match="twins: must be one of separate, merge"):
+        HsgSettings(twins="join")

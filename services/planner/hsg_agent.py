@@ -68,6 +68,7 @@ from services.planner.pouct import POUCT, ROLLOUTS, LevelProblem, hierarchical_s
 AGENT = "agent"
 UNEXPLORED_RULES = ("prior", "tour", "lookahead", "nodes")
 REPLAN_RULES = ("steps", "events")
+TWIN_RULES = ("separate", "merge")
 log = logging.getLogger(__name__)
 
 
@@ -99,6 +100,11 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     #                                  revisits; pouct.py) | "uniform" (the paper's)
     recall: float = 0.7              # "nodes": the detector's recall ρ on a look
     opening_link_m: float = 2.0      # "nodes": frontiers this close are one opening
+    # "nodes": options of a level that tour the very same frontiers (a region whose
+    # frontiers all open onto one opening): "separate" = two options, two beliefs (issue
+    # 23's model as built); "merge" = one option, the region's (or zone's), weighing both
+    # (:func:`.node_levels.merge_twins`; session 22's dev-set experiment)
+    twins: str = "separate"
     # when to decide again: "steps" = every planner.graph.redecide_every steps (or when the
     # choice's frontiers are used up); "events" = when they are used up or the graph's
     # regions or zones change, at least every replan_cap_steps
@@ -121,6 +127,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
         if not 0 < self.gamma <= 1 or self.lam < 0:
             raise ValueError("0 < gamma <= 1 and lam >= 0 are required, "
                              f"got {self.gamma}, {self.lam}")
+        if self.twins not in TWIN_RULES:
+            raise ValueError(f"twins: must be one of {', '.join(TWIN_RULES)}, got "
+                             f"'{self.twins}'")
         if not 0 < self.recall <= 1 or self.opening_link_m < 0:
             raise ValueError("0 < recall <= 1 and opening_link_m >= 0 are required, "
                              f"got {self.recall}, {self.opening_link_m}")

@@ -131,6 +131,8 @@ class Levels:
         nodes = [n for n in nodes if n.frontiers]
         if not nodes:
             return None
+        if self.s.twins == "merge":
+            nodes = merge_twins(nodes)
         for n in nodes:
             self.frontiers.setdefault(n.id, n.frontiers)
         ids = [n.id for n in nodes]
@@ -182,6 +184,30 @@ class Levels:
     def _search_cost(self, frontiers: list[Frontier]) -> float:
         ordered = sorted(frontiers, key=lambda f: (self._reach[f.id], f.id))
         return chain_length([f.viewpoint_xy_m for f in ordered])
+
+
+def merge_twins(nodes: list[_Node]) -> list[_Node]:
+    """Options that tour the very same frontiers are one walk: one option, whose belief
+    weight is the sum of theirs and whose find probability keeps the expected find mass,
+    q = Σ w·q / Σ w. The one kept is the graph node (a region or zone: a choice of it goes
+    on to the zone level, or is visit(r*)), else the first; the order is kept."""
+    groups: dict[frozenset[int], list[_Node]] = {}
+    for n in nodes:
+        groups.setdefault(frozenset(f.id for f in n.frontiers), []).append(n)
+    out = []
+    for n in nodes:
+        group = groups[frozenset(f.id for f in n.frontiers)]
+        if len(group) == 1:
+            out.append(n)
+            continue
+        keep = next((g for g in group if g.point is not None), group[0])
+        if n is not keep:
+            continue
+        weight = sum(g.weight for g in group)
+        find = (sum(g.weight * g.find for g in group) / weight if weight > 0
+                else max(g.find for g in group))
+        out.append(_Node(keep.id, keep.frontiers, weight, find, keep.point))
+    return out
 
 
 def _straight(a: _Node, b: _Node) -> float:
