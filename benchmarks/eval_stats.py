@@ -14,7 +14,9 @@ report's rule; :func:`breakdown_lines`).
 For each pair of runs, on their common episodes: how many succeed in both, only in the
 first, only in the second; whether every metric but the episode uid is identical (the
 determinism check of two runs of one configuration; the trajectory counts only where both
-runs have it, so that a run pairs with its archived copy in ``benchmarks/results``); and
+runs have it, so that a run pairs with its archived copy in ``benchmarks/results``, and
+any metric only where both record it, so that runs of two commits pair where a later one
+added a metric); and
 the SR difference that this many pairs with this discordance would detect with 80 % power
 (:func:`detectable_sr_pp`).
 
@@ -58,9 +60,6 @@ import re
 import statistics
 from pathlib import Path
 
-# what benchmarks/archive_runs.py leaves out of an archived episode (its DROPPED; a test
-# checks that the two agree)
-ARCHIVE_DROPPED = ("trajectory_xy_m",)
 LONG_WAIT = 50    # an episode that turned in place this often (no frontier to walk to)
 KINDS = ("visit_unexplored", "visit_region", "visit_zone", "visit_frontier")
 
@@ -108,8 +107,9 @@ def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
 
     def same(e: str) -> bool:
         ma, mb = ra[e]["metrics"], rb[e]["metrics"]
-        # the trajectory counts only where both runs kept it (an archived run has none)
-        strip = {"episode_uid"} | {k for k in ARCHIVE_DROPPED if (k in ma) != (k in mb)}
+        # only what both runs record counts: the trajectory where both kept it (an archived
+        # run has none), a metric where both commits have it (a later one may add some)
+        strip = {"episode_uid"} | (set(ma) ^ set(mb))
         return ({k: v for k, v in ma.items() if k not in strip}
                 == {k: v for k, v in mb.items() if k not in strip})
 

@@ -33,7 +33,9 @@ def test_pairs_count_shared_and_own_successes_and_identical_episodes(tmp_path, c
     assert out.splitlines()[2].startswith("| a | 3 |")
 
 
-def test_a_run_is_identical_to_its_archived_copy_without_trajectories(tmp_path, capsys):
+def test_a_run_is_identical_to_its_archived_copy_and_to_a_later_commits_metrics(tmp_path, capsys):
+    """Only what both record counts: the trajectory (the archive drops it) and a metric a
+    later commit added are left out; a real metric that differs is not."""
     import json
     write_run(tmp_path, "a", "hsg", {}, {"e0": "success", "e1": "never"})
     rows = [json.loads(line) for line in (tmp_path / "a" / "episodes.jsonl").open()]
@@ -46,16 +48,12 @@ def test_a_run_is_identical_to_its_archived_copy_without_trajectories(tmp_path, 
     (archived / "a" / "run.json").write_text((tmp_path / "a" / "run.json").read_text())
     for row in rows:
         del row["metrics"]["trajectory_xy_m"]
+        row["metrics"]["idle_steps"] = 0                    # a metric of a later commit
     rows[1]["metrics"]["steps"] += 1                        # e1 differs in a real metric
     (archived / "a" / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     script = load_script()
     script.main([str(tmp_path / "a"), str(archived / "a")])
     assert f"| {tmp_path / 'a'} | {archived / 'a'} | 2 | 1 | 0 | 0 | 1 |" in capsys.readouterr().out
-    spec = importlib.util.spec_from_file_location("archive_runs",
-                                                  ROOT / "benchmarks" / "archive_runs.py")
-    archive = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(archive)
-    assert script.ARCHIVE_DROPPED == archive.DROPPED
 
 
 def test_the_choices_are_read_from_the_planner_logs(tmp_path, capsys):
