@@ -55,7 +55,6 @@ import ast
 import collections
 import itertools
 import json
-import math
 import re
 import statistics
 from pathlib import Path
@@ -130,6 +129,16 @@ def detectable_sr_pp(n: int, only_a: int, only_b: int) -> str:
     return f"{100 * 2.80 * (max(var, 0.0) / n) ** 0.5:.1f}"
 
 
+def _interval(stat: dict, scale: float, digits: int) -> str:
+    """A paired bootstrap's mean and 95 % interval, scaled; the mean alone below two
+    episodes (no interval)."""
+    mean = f"{scale * stat['mean']:+.{digits}f}"
+    if not stat["ci95"]:
+        return mean
+    lo, hi = stat["ci95"]
+    return f"{mean} [{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]"
+
+
 def within(row: dict, steps: int) -> tuple[bool, float]:
     """(success, SPL) of an episode had its budget been ``steps``."""
     m = row["metrics"]
@@ -141,11 +150,6 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
     """SR and SPL of each run within ``steps``, and a − b of each pair on their common
     episodes (95 % paired bootstrap, as eval_report's Table 3)."""
     from hsgnav.eval_pairs import paired_bootstrap
-
-    def interval(stat: dict, scale: float, digits: int) -> str:
-        lo, hi = stat["ci95"] or (math.nan, math.nan)
-        return (f"{scale * stat['mean']:+.{digits}f} "
-                f"[{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]")
 
     lines = [f"Within {steps} steps (a success counts only if it came by step {steps}; "
              "SPL 0 otherwise):", "", "| run | episodes | SR % | SPL | successes beyond "
@@ -169,7 +173,7 @@ def within_steps_lines(runs: dict[str, dict], steps: int) -> list[str]:
             only_a = sum(wa[e][0] and not wb[e][0] for e in common)
             only_b = sum(wb[e][0] and not wa[e][0] for e in common)
             lines.append(f"| {a} | {b} | {len(common)} | "
-                         + (f"{interval(sr, 100, 1)} | {interval(spl, 1, 3)}" if common
+                         + (f"{_interval(sr, 100, 1)} | {_interval(spl, 1, 3)}" if common
                             else "- | -")
                          + f" | {both} | {only_a} | {only_b} |")
     return lines
@@ -466,13 +470,6 @@ def differing_lines(agreement: dict[str, dict[str, collections.Counter]],
     common episodes, ΔSR pp and ΔSPL with the report's 95 % paired bootstrap."""
     from hsgnav.eval_pairs import paired_bootstrap
 
-    def cell(stat: dict, scale: float, digits: int) -> str:
-        if not stat["ci95"]:          # fewer than two episodes: no interval
-            return f"{scale * stat['mean']:+.{digits}f}"
-        lo, hi = stat["ci95"]
-        return (f"{scale * stat['mean']:+.{digits}f} "
-                f"[{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]")
-
     lines = []
     for name, per_episode in agreement.items():
         def share(c: collections.Counter) -> float:
@@ -497,7 +494,7 @@ def differing_lines(agreement: dict[str, dict[str, collections.Counter]],
                 spl = paired_bootstrap([a[e]["metrics"]["spl"] - b[e]["metrics"]["spl"]
                                         for e in common])
                 lines.append(f"| {name} − {other} | {label} | {len(common)} | "
-                             f"{cell(sr, 100, 1)} | {cell(spl, 1, 3)} |")
+                             f"{_interval(sr, 100, 1)} | {_interval(spl, 1, 3)} |")
     if not lines:
         return []
     return (["Where hsg's choice differs from greedy-semantic's rule (episodes with at "
