@@ -30,6 +30,12 @@ across sessions) is archived with the episodes it finished: those of its
 ``episodes.partial.jsonl`` (a half-written last line dropped), else of its
 ``episodes.jsonl``; its ``run.json`` says ``"archived_partial": true``. Copied back as
 ``runs/.../NAME/episodes.jsonl``, ``hsgnav eval --resume`` at the same commit keeps them.
+
+Several directories of one name are parts of one run, split over checkouts to run side by
+side (``--episode-id`` picking each part's episodes): they are merged into ``OUT/NAME``,
+their episodes in the order given. Their ``run.json`` must agree on what decides an
+episode (:data:`SAME_RUN`) and no episode may be in two parts; wall times, episode commits
+and service counters are summed, and ``merged_parts`` says how many there were.
 """
 
 from __future__ import annotations
@@ -48,6 +54,8 @@ from hsgnav.metrics import path_coverage  # noqa: E402
 
 SUMMARY_LINE = re.compile(r" services\.planner\.service: episode \S+: \d+ steps; decisions ")
 DROPPED = ("trajectory_xy_m",)
+SAME_RUN = ("agent", "commit", "detector", "max_steps", "settings", "environment")
+SUMMED = ("wall_s", "episodes_wall_s", "episode_commits", "service_counters")
 
 
 class ArchiveError(ValueError):
@@ -106,14 +114,56 @@ def summary_lines(run_dir: Path) -> str:
     return "".join(line + "\n" for line in lines)
 
 
+def _summed(a, b):
+    """Two run.json values added: numbers, and dicts of them key by key."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        return {k: _summed(a[k], b[k]) if k in a and k in b else a.get(k, b.get(k))
+                for k in {**a, **b}}
+    return a + b
+
+
+def merged_meta(metas: list[dict], names: list[Path]) -> dict:
+    """One run.json for a run's parts (:data:`SAME_RUN` must agree, :data:`SUMMED` add up)."""
+    meta = dict(metas[0])
+    for other, d in zip(metas[1:], names[1:], strict=True):
+        for key in SAME_RUN:
+            if other.get(key) != meta.get(key):
+                raise ArchiveError(f"{d}: run.json's {key} {other.get(key)!r} is not "
+                                   f"{names[0]}'s {meta.get(key)!r} (not parts of one run)")
+        for key in SUMMED:
+            if key in meta and key in other:
+                meta[key] = _summed(meta[key], other[key])
+    meta["merged_parts"] = len(metas)
+    return meta
+
+
+def episodes_of(run_dir: Path, partial: bool) -> str:
+    return archived_episodes(finished_lines(run_dir) if partial else
+                             (run_dir / "episodes.jsonl").read_text(encoding="utf-8"))
+
+
 def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
             this_environment: bool = False, partial: bool = False) -> list[Path]:
-    """Copy each run to ``out/<its directory name>``; returns the new run directories."""
+    """Copy each run to ``out/<its directory name>`` (directories of one name merged);
+    returns the new run directories."""
     for d in run_dirs:
         check_run_dir(d, partial)
-    made = []
+    parts: dict[str, list[Path]] = {}
     for d in run_dirs:
-        meta = json.loads((d / "run.json").read_text(encoding="utf-8"))
+        parts.setdefault(d.name, []).append(d)
+    made = []
+    for name, dirs in parts.items():
+        metas = [json.loads((d / "run.json").read_text(encoding="utf-8")) for d in dirs]
+        meta = merged_meta(metas, dirs) if len(dirs) > 1 else metas[0]
+        episodes, seen = "", {}
+        for d in dirs:
+            text = episodes_of(d, partial)
+            for line in text.splitlines():
+                ep = json.loads(line)["episode"]["episode_id"]
+                if ep in seen:
+                    raise ArchiveError(f"{d}: episode {ep} is also in {seen[ep]}")
+                seen[ep] = d
+            episodes += text
         if commit and not meta.get("commit"):
             meta["commit"] = commit
             meta["commit_source"] = "given to archive_runs.py (run.json had none)"
@@ -124,24 +174,24 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
             meta["environment_source"] = ("archive_runs.py's interpreter, said to be the "
                                           "run's (run.json had none)")
         if partial:
-            episodes = archived_episodes(finished_lines(d))
             meta["archived_partial"] = True
             meta["episodes_archived"] = len(episodes.splitlines())
-        else:
-            episodes = archived_episodes((d / "episodes.jsonl").read_text(encoding="utf-8"))
-        target = out / d.name
+        made.append((name, meta, episodes, dirs))
+    written = []
+    for name, meta, episodes, dirs in made:       # nothing is written if any run failed
+        target = out / name
         target.mkdir(parents=True, exist_ok=True)
         (target / "run.json").write_text(json.dumps(meta, indent=1, sort_keys=True) + "\n",
                                          encoding="utf-8")
         (target / "episodes.jsonl").write_text(episodes, encoding="utf-8")
         typed = all("planner" in json.loads(line) for line in episodes.splitlines())
-        log = "" if typed else summary_lines(d)
+        log = "" if typed else "".join(summary_lines(d) for d in dirs)
         if log:
-            log_dir = out / "logs" / d.name / "w0"
+            log_dir = out / "logs" / name / "w0"
             log_dir.mkdir(parents=True, exist_ok=True)
             (log_dir / "planner.log").write_text(log, encoding="utf-8")
-        made.append(target)
-    return made
+        written.append(target)
+    return written
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -99,3 +99,29 @@ def test_a_stopped_run_is_archived_with_what_it_finished_when_asked(tmp_path):
     assert [json.loads(r)["episode"] for r in rows] == [json.loads(r)["episode"] for r in done]
     meta = json.loads((out / "a" / "run.json").read_text())
     assert meta["archived_partial"] is True and meta["episodes_archived"] == len(done)
+
+
+def test_parts_of_one_run_are_merged_and_parts_of_two_runs_refused(tmp_path, capsys):
+    """A run split over two checkouts (``--episode-id``) is archived as one."""
+    counters = {"sim": {"sim.step.replies": 3}}
+    for part, eps in (("p1", {"e0": "success"}), ("p2", {"e1": "never"})):
+        (tmp_path / part).mkdir()
+        write_run(tmp_path / part, "fbe", "fbe", {}, eps, commit="0123456789ab",
+                  counters=counters)
+    script, out = load_script("archive_runs"), tmp_path / "out"
+    p1, p2 = tmp_path / "p1" / "fbe", tmp_path / "p2" / "fbe"
+    assert script.main([str(p1), str(p2), "--out", str(out)]) == 0
+    rows = [json.loads(x) for x in (out / "fbe" / "episodes.jsonl").read_text().splitlines()]
+    assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
+    meta = json.loads((out / "fbe" / "run.json").read_text())
+    assert meta["merged_parts"] == 2 and meta["commit"] == "0123456789ab"
+    assert meta["service_counters"] == {"sim": {"sim.step.replies": 6}}
+    assert [m.success for m in load_run(out / "fbe").metrics] == [True, False]
+
+    assert script.main([str(p1), str(p1), "--out", str(tmp_path / "twice")]) == 2
+    assert "episode e0 is also in" in capsys.readouterr().err
+    meta2 = json.loads((p2 / "run.json").read_text())
+    (p2 / "run.json").write_text(json.dumps({**meta2, "settings": {"horizon": "0"}}))
+    assert script.main([str(p1), str(p2), "--out", str(tmp_path / "two")]) == 2
+    assert "run.json's settings {'horizon': '0'} is not" in capsys.readouterr().err
+    assert not (tmp_path / "twice").exists() and not (tmp_path / "two").exists()
