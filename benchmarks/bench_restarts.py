@@ -167,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     clean, faulted = (results(out / n / args.agent) for n in ("clean", "faulted"))
     rows = ["| episode | fault sent | interrupted by (the eval's line) | metrics equal |",
             "|---|---|---|---|"]
-    same = 0
+    same = landed = 0
     for k, (eid, line) in enumerate(clean.items()):   # one worker: in the file's order
         other = faulted.get(eid, {})
         equal = line["metrics"] is not None and same_metrics(line["metrics"],
@@ -176,14 +176,20 @@ def main(argv: list[str] | None = None) -> int:
         fault = next((f"{s['fault']} (pid {s['pid']})" for s in sent
                       if s["episode"] == k and s["sent"]), "none")
         why = "; ".join(other.get("interrupted", [])) or "-"
+        landed += fault != "none" and why != "-"
         rows.append(f"| {eid} | {fault} | {why} | {'yes' if equal else 'NO'} |")
+    n_sent = sum(s["sent"] for s in sent)
     text = (f"agent {args.agent}, {len(clean)} demo episodes, max {args.max_steps} steps, "
             f"each fault {args.after_s:.1f} s into an episode; clean run {timings['clean']:.0f} s, "
             f"faulted run {timings['faulted']:.0f} s; {same} of {len(clean)} episodes with "
-            "the same metrics\n\n" + "\n".join(rows) + "\n")
+            f"the same metrics; {landed} of {n_sent} faults sent interrupted their episode"
+            "\n\n" + "\n".join(rows) + "\n")
+    if landed < n_sent:
+        text += ("\nA fault sent after its episode's last step interrupts nothing and tests "
+                 "nothing: run again with a smaller --after-s (the episodes were quicker).\n")
     (out / "restarts.md").write_text(text)
     print(text)
-    return 0 if same == len(clean) else 1
+    return 0 if same == len(clean) and landed == n_sent else 1
 
 
 if __name__ == "__main__":

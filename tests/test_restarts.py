@@ -10,11 +10,14 @@ from benchmarks import bench_restarts
 
 
 def test_an_episode_whose_mapper_is_killed_ends_as_without_the_kill(tmp_path):
+    # 0.3 s after the episode's first map: CI's quicker machine had walked all 50 steps
+    # 1.5 s in (the fault then interrupted nothing; the report now says so)
     code = bench_restarts.main(["--episodes", "1", "--faults", "mapper", "--max-steps", "50",
-                                "--frame", "160x120", "--out", str(tmp_path)])
+                                "--after-s", "0.3", "--frame", "160x120", "--out", str(tmp_path)])
     report = (tmp_path / "restarts.md").read_text()
     assert code == 0, report
     assert "mapper (pid" in report and "1 of 1 episodes with the same metrics" in report
+    assert "1 of 1 faults sent interrupted their episode" in report
     (line,) = (tmp_path / "faulted" / "hsg" / "episodes.jsonl").read_text().splitlines()
     assert json.loads(line)["interrupted"] == ["mapper exited (-9)"]
 
