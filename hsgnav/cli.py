@@ -668,20 +668,23 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _exit_on_sigterm() -> None:
-    """SIGTERM unwinds like Ctrl-C, so launched services are stopped, not orphaned."""
+def _stop_on_signals() -> None:
+    """SIGTERM unwinds like Ctrl-C, so launched services are stopped, not orphaned; and
+    SIGINT is Ctrl-C even when it came in ignored (bash starts a script's background
+    commands so, and Python then keeps ignoring it: a `kill -INT` stopped nothing)."""
     import signal
 
     def handler(signum, _frame):
         raise SystemExit(128 + signum)
 
     signal.signal(signal.SIGTERM, handler)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.command in ("demo", "eval", "launch", "run"):
-        _exit_on_sigterm()
+        _stop_on_signals()
     if args.command == "router" and not args.listen:
         args.listen = [f"{'tls' if args.secure else 'tcp'}/127.0.0.1:7447"]
     if args.command not in SERVICE_COMMANDS:

@@ -147,7 +147,9 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
     launch = subprocess.Popen([sys.executable, "-m", "hsgnav", "launch", "router", "sim",
                                "--port", str(port), "--launch-file", str(launch_file),
                                "--data", str(tmp_path)], env=env, stdout=subprocess.PIPE,
-                              stderr=subprocess.STDOUT, text=True)
+                              stderr=subprocess.STDOUT, text=True,
+                              # as bash starts a script's background command: SIGINT ignored
+                              preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     info = [sys.executable, "-m", "hsgnav", "info", "--launch-file", str(launch_file)]
     try:
         wait_port(port, 30.0)
@@ -162,7 +164,7 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
         assert f"tcp/127.0.0.1:{port}" in out.stderr and "hsgnav launch, pid" in out.stderr
     finally:
         launch.send_signal(signal.SIGINT)
-        launch.wait(timeout=60)   # 30 s ran out twice beside eight evaluations (session 22)
+        launch.wait(timeout=30)
     assert read_launch_file(launch_file) is None and not launch_file.exists()
     out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "no service of robot 'robot0' answered" in out.stderr
