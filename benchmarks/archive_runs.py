@@ -137,6 +137,16 @@ def merged_meta(metas: list[dict], names: list[Path]) -> dict:
     return meta
 
 
+def run_meta(run_dir: Path) -> dict:
+    try:
+        meta = json.loads((run_dir / "run.json").read_text(encoding="utf-8"))
+    except json.JSONDecodeError as exc:
+        raise ArchiveError(f"{run_dir}/run.json: not JSON ({exc})") from exc
+    if not isinstance(meta, dict):
+        raise ArchiveError(f"{run_dir}/run.json: not an object")
+    return meta
+
+
 def episodes_of(run_dir: Path, partial: bool) -> str:
     return archived_episodes(finished_lines(run_dir) if partial else
                              (run_dir / "episodes.jsonl").read_text(encoding="utf-8"))
@@ -153,13 +163,17 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
         parts.setdefault(d.name, []).append(d)
     made = []
     for name, dirs in parts.items():
-        metas = [json.loads((d / "run.json").read_text(encoding="utf-8")) for d in dirs]
+        metas = [run_meta(d) for d in dirs]
         meta = merged_meta(metas, dirs) if len(dirs) > 1 else metas[0]
         episodes, seen = "", {}
         for d in dirs:
             text = episodes_of(d, partial)
-            for line in text.splitlines():
-                ep = json.loads(line)["episode"]["episode_id"]
+            for i, line in enumerate(text.splitlines()):
+                try:
+                    ep = json.loads(line)["episode"]["episode_id"]
+                except (KeyError, TypeError) as exc:
+                    raise ArchiveError(f"{d}: episodes line {i + 1} names no episode "
+                                       f"(episode.episode_id)") from exc
                 if ep in seen:
                     raise ArchiveError(f"{d}: episode {ep} is also in {seen[ep]}")
                 seen[ep] = d

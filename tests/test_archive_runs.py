@@ -125,3 +125,17 @@ def test_parts_of_one_run_are_merged_and_parts_of_two_runs_refused(tmp_path, cap
     assert script.main([str(p1), str(p2), "--out", str(tmp_path / "two")]) == 2
     assert "run.json's settings {'horizon': '0'} is not" in capsys.readouterr().err
     assert not (tmp_path / "twice").exists() and not (tmp_path / "two").exists()
+
+
+def test_a_broken_run_json_or_line_is_one_line_naming_it(tmp_path, capsys):
+    src = tmp_path / "src"
+    src.mkdir()
+    fake_runs(src)
+    script = load_script("archive_runs")
+    (src / "a" / "run.json").write_text("{not json")
+    assert script.main([str(src / "a"), "--out", str(tmp_path / "out")]) == 2
+    assert "a/run.json: not JSON" in capsys.readouterr().err
+    (src / "b" / "episodes.jsonl").write_text('{"metrics": null}\n')
+    assert script.main([str(src / "b"), "--out", str(tmp_path / "out")]) == 2
+    assert "episodes line 1 names no episode (episode.episode_id)" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
