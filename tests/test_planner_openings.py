@@ -96,8 +96,31 @@ def test_replanning_on_events_decides_again_when_the_graphs_nodes_change():
     state.step += 1
     agent.act(state)
     assert sum(chooser.commitment.counts.values()) == 2      # a region came: decided again
-    with pytest.raises(ValueError, match="replan: must be steps, events"):
+    with pytest.raises(ValueError, match="replan: must be steps, events, commit"):
         HsgSettings(replan="often")
+
+
+def test_replanning_on_commit_ignores_a_new_region_but_not_the_chosen_ones_leaving():
+    agent, state = setup("armchair", pose_x=4.0,
+                         hsg=HsgSettings(unexplored="nodes", replan="commit"))
+    chooser = agent.chooser
+    agent.act(state)
+    kind, chosen = chooser.choice
+    assert kind in ("visit_region", "visit_zone")
+    graph = agent.knowledge.view.graph
+    region = next(n for n in graph.nodes if n.layer == "region")
+    grown = msgspec.structs.replace(graph, nodes=[
+        *graph.nodes, msgspec.structs.replace(region, id="r99", children=[])])
+    agent.knowledge.set_graph(GraphView(grown))
+    state.step += 1
+    agent.act(state)
+    assert sum(chooser.commitment.counts.values()) == 1      # a region came: kept
+    gone = [msgspec.structs.replace(n, children=[c for c in n.children if c != chosen])
+            for n in grown.nodes if n.id != chosen]
+    agent.knowledge.set_graph(GraphView(msgspec.structs.replace(grown, nodes=gone)))
+    state.step += 1
+    agent.act(state)
+    assert sum(chooser.commitment.counts.values()) == 2      # the chosen one went: decided
 
 
 def test_the_nodes_model_is_deterministic():

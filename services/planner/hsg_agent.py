@@ -32,7 +32,8 @@ the target is there unseen; a visit finds the target with a probability, not sur
 (:class:`~services.planner.hsg_sim.GraphSim`'s ``find``) and pays for searching the node;
 the zone level has a reachable z_u (Alg. 1's visit(r*)). With ``replan="events"`` (the
 default) a decision is made when the choice's frontiers are used up or the graph's regions or zones
-change, at most ``replan_cap_steps`` apart.
+change, at most ``replan_cap_steps`` apart; ``replan="commit"`` (an experiment) counts a
+change of the graph only when the chosen region or zone left it.
 
 Without a graph yet (the first steps), it explores like the frontier agent.
 """
@@ -67,7 +68,7 @@ from services.planner.pouct import POUCT, ROLLOUTS, LevelProblem, hierarchical_s
 
 AGENT = "agent"
 UNEXPLORED_RULES = ("prior", "tour", "lookahead", "nodes")
-REPLAN_RULES = ("steps", "events")
+REPLAN_RULES = ("steps", "events", "commit")
 TWIN_RULES = ("separate", "merge")
 log = logging.getLogger(__name__)
 
@@ -107,7 +108,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     twins: str = "separate"
     # when to decide again: "steps" = every planner.graph.redecide_every steps (or when the
     # choice's frontiers are used up); "events" = when they are used up or the graph's
-    # regions or zones change, at least every replan_cap_steps
+    # regions or zones change, at least every replan_cap_steps; "commit" = as "events", but
+    # a change of the graph counts only when the chosen region or zone left it (session 23's
+    # experiment: the traces saw choices left half way, a walk swinging between two ends)
     replan: str = "events"
     replan_cap_steps: int = 50
     # record every decision's options in the episode's PlannerSummary (``trace``;
@@ -148,7 +151,7 @@ class Hsg:
         graph = graph or GraphChoiceSettings()
         self.seed = seed
         self.knowledge = GraphKnowledge(graph, beyond=self.hs.unexplored == "nodes")
-        events = self.hs.replan == "events"
+        events = self.hs.replan in ("events", "commit")
         self.commitment = Commitment(self.hs.replan_cap_steps if events else
                                      graph.redecide_every, seed)
         # Under "events" the follower asks at every step, so that an event is seen when it
@@ -191,6 +194,8 @@ class Hsg:
         nodes = tuple(sorted(n.id for n in view.graph.nodes if n.layer != "object"))
         if self.hs.replan == "events" and nodes != self._decided_graph:
             self.commitment.expire()      # regions or zones came or went: decide again
+        elif self.hs.replan == "commit" and self._chosen_node_left(nodes):
+            self.commitment.expire()      # the region or zone being visited is gone
         best, decided = self.commitment.next(state, candidates, from_agent, self.pick)
         if decided:
             self._decided_graph = nodes
@@ -206,6 +211,13 @@ class Hsg:
                     levels=list(self._levels), frontier_xy_m=best.viewpoint_xy_m,
                     greedy_xy_m=None if greedy is None else greedy.viewpoint_xy_m))
         return best
+
+    def _chosen_node_left(self, nodes: tuple[str, ...]) -> bool:
+        """The choice was a region or zone of the graph (not the space beyond one, which
+        the graph does not hold) and it is no longer among ``nodes``."""
+        if self.choice is None or self.choice[0] not in ("visit_region", "visit_zone"):
+            return False
+        return self.choice[1] not in nodes
 
     def _on_decide(self, view: GraphView, members):
         """The callback of :func:`hierarchical_select` that records each level's search
