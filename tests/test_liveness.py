@@ -164,7 +164,12 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
         assert f"tcp/127.0.0.1:{port}" in out.stderr and "hsgnav launch, pid" in out.stderr
     finally:
         launch.send_signal(signal.SIGINT)
-        launch.wait(timeout=30)
+        try:
+            launch.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            launch.kill()        # not to leave it running (its services get SIGTERM)
+            launch.wait()
+            raise
     assert read_launch_file(launch_file) is None and not launch_file.exists()
     out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "no service of robot 'robot0' answered" in out.stderr
