@@ -152,7 +152,7 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
                               preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
     info = [sys.executable, "-m", "hsgnav", "info", "--launch-file", str(launch_file)]
     try:
-        wait_port(port, 30.0)
+        wait_port(port, 60.0)     # 30 s ran out beside nine evaluations (session 23)
         deadline = time.monotonic() + 60.0
         while True:
             out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
@@ -165,7 +165,7 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
     finally:
         launch.send_signal(signal.SIGINT)
         try:
-            launch.wait(timeout=30)
+            launch.wait(timeout=60)
         except subprocess.TimeoutExpired:
             launch.kill()        # not to leave it running (its services get SIGTERM)
             launch.wait()
