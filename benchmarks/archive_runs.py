@@ -27,9 +27,10 @@ the copy as on the original:
 A run that has not finished (no ``episodes.jsonl``) is refused, and nothing is written
 for any run of the call. With ``--partial``, a run stopped midway (a long set run in slices
 across sessions) is archived with the episodes it finished: those of its
-``episodes.partial.jsonl`` (a half-written last line dropped), else of its
-``episodes.jsonl``; its ``run.json`` says ``"archived_partial": true``. Copied back as
-``runs/.../NAME/episodes.jsonl``, ``hsgnav eval --resume`` at the same commit keeps them.
+``episodes.partial.jsonl`` (a half-written last line dropped) and those of its
+``episodes.jsonl`` the partial file lacks; its ``run.json`` says
+``"archived_partial": true``. Copied back as ``runs/.../NAME/episodes.jsonl``,
+``hsgnav eval --resume`` at the same commit keeps them.
 
 Several directories of one name are parts of one run, split over checkouts to run side by
 side (``--episode-id`` picking each part's episodes): they are merged into ``OUT/NAME``,
@@ -74,18 +75,28 @@ def check_run_dir(run_dir: Path, partial: bool = False) -> None:
 
 
 def finished_lines(run_dir: Path) -> str:
-    """A stopped run's finished episodes: its partial file (which, resumed, starts with what
-    it kept) without a half-written last line, else its ``episodes.jsonl``."""
+    """A stopped run's finished episodes: those of its ``episodes.jsonl`` (an earlier
+    invocation's) that its partial file lacks, then the partial file (which, resumed,
+    starts with what it kept) without a half-written last line."""
+    done = run_dir / "episodes.jsonl"
+    earlier = done.read_text(encoding="utf-8").splitlines() if done.is_file() else []
     partial = run_dir / "episodes.partial.jsonl"
-    if not partial.is_file():
-        return (run_dir / "episodes.jsonl").read_text(encoding="utf-8")
-    lines = partial.read_text(encoding="utf-8").splitlines()
+    lines = partial.read_text(encoding="utf-8").splitlines() if partial.is_file() else []
     if lines:
         try:
             json.loads(lines[-1])
         except json.JSONDecodeError:
             lines = lines[:-1]          # the line being written when the run stopped
-    return "".join(line + "\n" for line in lines)
+    ids = {_episode_id(line) for line in lines}
+    kept = [line for line in earlier if _episode_id(line) not in ids]
+    return "".join(line + "\n" for line in [*kept, *lines])
+
+
+def _episode_id(line: str) -> str | None:
+    try:
+        return json.loads(line)["episode"]["episode_id"]
+    except (ValueError, KeyError, TypeError):
+        return None
 
 
 def archived_episodes(text: str) -> str:

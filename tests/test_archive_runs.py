@@ -139,3 +139,22 @@ def test_a_broken_run_json_or_line_is_one_line_naming_it(tmp_path, capsys):
     assert script.main([str(src / "b"), "--out", str(tmp_path / "out")]) == 2
     assert "episodes line 1 names no episode (episode.episode_id)" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_partial_file_and_an_earlier_invocations_lines_are_archived_together(tmp_path):
+    """A partial file holding only the newest episodes (lines put back by hand, session
+    23) beside an earlier invocation's episodes.jsonl: both are archived, once each."""
+    src, out = tmp_path / "src", tmp_path / "out"
+    src.mkdir()
+    fake_runs(src)
+    first, second = (src / "a" / "episodes.jsonl").read_text().splitlines()
+    (src / "a" / "episodes.jsonl").write_text(first + "\n")
+    (src / "a" / "episodes.partial.jsonl").write_text(first + "\n" + second + "\n")
+    assert load_script("archive_runs").main([str(src / "a"), "--out", str(out / "1"),
+                                             "--partial"]) == 0
+    (src / "a" / "episodes.partial.jsonl").write_text(second + "\n")
+    assert load_script("archive_runs").main([str(src / "a"), "--out", str(out / "2"),
+                                             "--partial"]) == 0
+    for n in ("1", "2"):
+        rows = (out / n / "a" / "episodes.jsonl").read_text().splitlines()
+        assert [json.loads(r)["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
