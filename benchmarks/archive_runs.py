@@ -28,8 +28,8 @@ A run that has not finished (no ``episodes.jsonl``) is refused, and nothing is w
 for any run of the call. With ``--partial``, a run stopped midway (a long set run in slices
 across sessions) is archived with the episodes it finished: those of its
 ``episodes.partial.jsonl`` (a half-written last line dropped) and those of its
-``episodes.jsonl`` the partial file lacks; its ``run.json`` says
-``"archived_partial": true``. Copied back as ``runs/.../NAME/episodes.jsonl``,
+``episodes.jsonl`` the partial file lacks; where a partial file was read, its
+``run.json`` says ``"archived_partial": true``. Copied back as ``runs/.../NAME/episodes.jsonl``,
 ``hsgnav eval --resume`` at the same commit keeps them.
 
 Several directories of one name are parts of one run, split over checkouts to run side by
@@ -198,8 +198,8 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
             meta["environment"] = environment()
             meta["environment_source"] = ("archive_runs.py's interpreter, said to be the "
                                           "run's (run.json had none)")
-        if partial:
-            meta["archived_partial"] = True
+        if partial and any((d / "episodes.partial.jsonl").is_file() for d in dirs):
+            meta["archived_partial"] = True   # lines of a stopped invocation among them
             meta["episodes_archived"] = len(episodes.splitlines())
         made.append((name, meta, episodes, dirs))
     written = []
