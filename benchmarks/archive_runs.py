@@ -42,6 +42,7 @@ and service counters are summed, and ``merged_parts`` says how many there were.
 from __future__ import annotations
 
 import argparse
+import collections
 import json
 import re
 import sys
@@ -198,6 +199,9 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
             meta["environment"] = environment()
             meta["environment_source"] = ("archive_runs.py's interpreter, said to be the "
                                           "run's (run.json had none)")
+        commits = [json.loads(line).get("commit") for line in episodes.splitlines()]
+        if commits and all(commits):     # the lines' own, not a stale invocation's count
+            meta["episode_commits"] = dict(collections.Counter(commits))
         if partial and any((d / "episodes.partial.jsonl").is_file() for d in dirs):
             meta["archived_partial"] = True   # lines of a stopped invocation among them
             meta["episodes_archived"] = len(episodes.splitlines())

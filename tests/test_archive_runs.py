@@ -108,6 +108,9 @@ def test_parts_of_one_run_are_merged_and_parts_of_two_runs_refused(tmp_path, cap
         (tmp_path / part).mkdir()
         write_run(tmp_path / part, "fbe", "fbe", {}, eps, commit="0123456789ab",
                   counters=counters)
+        lines = tmp_path / part / "fbe" / "episodes.jsonl"     # each line names its commit
+        lines.write_text("".join(json.dumps({**json.loads(x), "commit": "0123456789ab"}) + "\n"
+                                 for x in lines.read_text().splitlines()))
     script, out = load_script("archive_runs"), tmp_path / "out"
     p1, p2 = tmp_path / "p1" / "fbe", tmp_path / "p2" / "fbe"
     assert script.main([str(p1), str(p2), "--out", str(out)]) == 0
@@ -115,6 +118,7 @@ def test_parts_of_one_run_are_merged_and_parts_of_two_runs_refused(tmp_path, cap
     assert [r["episode"]["episode_id"] for r in rows] == ["e0", "e1"]
     meta = json.loads((out / "fbe" / "run.json").read_text())
     assert meta["merged_parts"] == 2 and meta["commit"] == "0123456789ab"
+    assert meta["episode_commits"] == {"0123456789ab": 2}     # counted from the lines
     assert meta["service_counters"] == {"sim": {"sim.step.replies": 6}}
     assert [m.success for m in load_run(out / "fbe").metrics] == [True, False]
 
