@@ -35,8 +35,9 @@ across sessions) is archived with the episodes it finished: those of its
 Several directories of one name are parts of one run, split over checkouts to run side by
 side (``--episode-id`` picking each part's episodes): they are merged into ``OUT/NAME``,
 their episodes in the order given. Their ``run.json`` must agree on what decides an
-episode (:data:`SAME_RUN`) and no episode may be in two parts; wall times, episode commits
-and service counters are summed, and ``merged_parts`` says how many there were.
+episode (:data:`SAME_RUN`) and no episode may be in two parts; wall times and service
+counters are summed, and ``merged_parts`` says how many there were. ``episode_commits`` is
+counted from the archived lines' own commits (where every line names one).
 """
 
 from __future__ import annotations
