@@ -87,9 +87,9 @@ def text(cells: list[dict], diffs: list[dict]) -> str:
 
 
 def plot(path: Path, diffs: list[dict]) -> None:
-    from hsgnav.eval_figures import _figure
+    from hsgnav.eval_figures import new_figure
 
-    fig = _figure(9.0, 3.6)
+    fig = new_figure(9.0, 3.6)
     axes = fig.subplots(1, 2)
     for ax, (key, label) in zip(axes, (("SR_pp", "ΔSR pp"), ("SPL", "ΔSPL")), strict=True):
         for name in BASELINES:

@@ -32,7 +32,9 @@ def sort_key(value: Any) -> tuple:
         return (1, str(value))
 
 
-def _figure(width_in: float, height_in: float):
+def new_figure(width_in: float, height_in: float):
+    """A matplotlib figure on the Agg canvas (no display, no pyplot state): what every
+    figure of the reports, and the benchmarks' own, is drawn on."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -55,7 +57,7 @@ def _bar_value(stat: Mapping[str, Any], scale: float) -> tuple[float, float, flo
 
 def plot_table1(path: Path, runs: Sequence[Run], summaries: Sequence[dict]) -> None:
     """Grouped bars: SR % and SPL per run, all episodes and d0 > 10 m, 95 % CI bars."""
-    fig = _figure(max(6.0, 1.2 * len(runs) + 3), 4.0)
+    fig = new_figure(max(6.0, 1.2 * len(runs) + 3), 4.0)
     axes = fig.subplots(1, 2)
     x = np.arange(len(runs))
     width = 0.38
@@ -83,7 +85,7 @@ def plot_table1(path: Path, runs: Sequence[Run], summaries: Sequence[dict]) -> N
 def plot_breakdown(path: Path, runs: Sequence[Run], cells: Sequence[dict]) -> None:
     """SR % and SPL against the d0 bin, one line with markers per run (95 % CI bars; the
     runs side by side within a bin)."""
-    fig = _figure(10.0, 4.0)
+    fig = new_figure(10.0, 4.0)
     axes = fig.subplots(1, 2)
     labels = bd.d0_bin_labels()
     x = np.arange(len(labels), dtype=float)
@@ -107,7 +109,7 @@ def plot_breakdown(path: Path, runs: Sequence[Run], cells: Sequence[dict]) -> No
 
 def plot_failures(path: Path, runs: Sequence[Run]) -> None:
     """Stacked bars of the failure categories (episode counts) per run."""
-    fig = _figure(max(6.0, 0.9 * len(runs) + 4), 4.0)
+    fig = new_figure(max(6.0, 0.9 * len(runs) + 4), 4.0)
     ax = fig.subplots()
     x = np.arange(len(runs))
     counts = [failure_counts(r.metrics) for r in runs]
@@ -132,7 +134,7 @@ def plot_curve(path: Path, points: Sequence[dict[str, Any]],
                baselines: Sequence[dict[str, Any]] = ()) -> None:
     """SR % and SPL against the horizon H, one line per level count L (95 % CI bars), and
     a dashed line per baseline run."""
-    fig = _figure(9.0, 4.0)
+    fig = new_figure(9.0, 4.0)
     axes = fig.subplots(1, 2)
     levels: dict[str, list[dict[str, Any]]] = {}
     for p in points:
