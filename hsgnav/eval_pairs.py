@@ -40,6 +40,17 @@ def paired_bootstrap(diffs: Sequence[float], resamples: int = BOOTSTRAP_RESAMPLE
     return {"mean": mean, "ci95": [float(lo), float(hi)], "n": int(d.size)}
 
 
+def interval_text(stat: Mapping[str, Any], scale: float, digits: int) -> str:
+    """A :func:`paired_bootstrap` result as text: its mean and 95 % interval, scaled, signed,
+    ``digits`` decimals ("+2.5 [-1.3, +6.4]"); the mean alone where there is no interval
+    (fewer than two episodes)."""
+    mean = f"{scale * stat['mean']:+.{digits}f}"
+    if not stat["ci95"]:
+        return mean
+    lo, hi = stat["ci95"]
+    return f"{mean} [{scale * lo:+.{digits}f}, {scale * hi:+.{digits}f}]"
+
+
 def _paired(ma: Mapping[str, EpisodeMetrics], mb: Mapping[str, EpisodeMetrics],
             ids: Sequence[str]) -> dict[str, Any]:
     """n, and the bootstrap of the differences in SR (percentage points) and SPL over

@@ -1,5 +1,5 @@
-"""benchmarks/eval_stats.py: wall times per run, paired success counts per pair and the
-SR difference they can detect."""
+"""benchmarks/eval_stats.py and eval_decisions.py: wall times per run, paired success counts
+per pair and the SR difference they can detect, and the planner's decisions."""
 
 from __future__ import annotations
 
@@ -239,6 +239,8 @@ def test_hsg_is_compared_with_every_run_where_its_choice_differed_from_greedys()
     choice differed from greedy-semantic's rule (split by the share), and on the others."""
     import collections
 
+    from benchmarks.eval_decisions import differing_lines
+
     def row(success: bool, spl: float) -> dict:
         return {"metrics": {"success": success, "spl": spl}}
 
@@ -254,7 +256,7 @@ def test_hsg_is_compared_with_every_run_where_its_choice_differed_from_greedys()
                                    "visit_unexplored/same": 3}),
         "e3": collections.Counter({"visit_region/different": 2}),            # all
     }}
-    lines = load_script().differing_lines(agreement, {"hsg": hsg, "greedy-semantic": greedy})
+    lines = differing_lines(agreement, {"hsg": hsg, "greedy-semantic": greedy})
     rows = {line.split(" | ")[1]: line for line in lines if line.startswith("| hsg − ")}
     # at least once: e1 (-1), e2 (+1), e3 (0): mean 0 pp; SPL -0.6, +0.4, -0.2: -0.133
     assert rows["differs at least once"].startswith("| hsg − greedy-semantic | differs at "
@@ -284,3 +286,20 @@ def test_path_coverage_comes_from_the_trajectory_or_the_archive(tmp_path, capsys
     lines = script.coverage_lines({"a": script.load(tmp_path / "a")})
     # e0: entries 0, 1, 0 -> 1 of 3 again, 2 cells; e1 archived; e1 ran out of steps
     assert lines[-1] == "| a | 2 | 0.47 | 16 | 1 | 0.60 | 30 |"
+
+
+def test_a_folder_that_is_not_a_run_or_a_broken_line_is_one_line(tmp_path, capsys):
+    """No traceback: the folder (or the file and line) is named, exit status 2."""
+    import pytest
+
+    write_run(tmp_path, "a", "fbe", {}, {"e0": "success"})
+    (tmp_path / "logs").mkdir()
+    with pytest.raises(SystemExit) as stop:
+        load_script().main([str(tmp_path / "a"), str(tmp_path / "logs")])
+    assert stop.value.code == 2
+    assert f"{tmp_path / 'logs'}: not a finished run (no episodes.jsonl)" in capsys.readouterr().err
+    with (tmp_path / "a" / "episodes.jsonl").open("a") as f:
+        f.write('{"episode": {}}\n')
+    with pytest.raises(SystemExit):
+        load_script().main([str(tmp_path / "a")])
+    assert "episodes.jsonl:2: not an episode's record" in capsys.readouterr().err
