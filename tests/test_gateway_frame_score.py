@@ -35,12 +35,8 @@ from services.vlm_gateway.backends.frame import (
 )
 from services.vlm_gateway.backends.minilm import NOTHING_SEEN, detections_caption
 from services.vlm_gateway.backends.offline import OfflineBackend
-from services.vlm_gateway.backends.openai import (
-    FRAME_SCHEMA_NAME,
-    IMAGE_URL_PREFIX,
-    OpenAIBackend,
-    OpenAISettings,
-)
+from services.vlm_gateway.backends.openai import OpenAIBackend, OpenAISettings
+from services.vlm_gateway.backends.openai_prompts import FRAME_SCHEMA_NAME, IMAGE_URL_PREFIX
 from services.vlm_gateway.errors import GatewayError
 from services.vlm_gateway.knowledge import Knowledge
 from services.vlm_gateway.service import Gateway, GatewayConfig, GatewayService

@@ -15,12 +15,9 @@ from hsgnav.contracts.messages import ErrorCode, Goal, GoalRelation, ObjectBrief
 from hsgnav.gateway_client import GatewayClient
 from services.vlm_gateway.backends.goal_prompts import GOAL_SCHEMA_NAME, observed_lines
 from services.vlm_gateway.backends.offline import OfflineBackend
-from services.vlm_gateway.backends.openai import (
-    AnswerError,
-    OpenAISettings,
-    check_goal_answer,
-    verify_messages,
-)
+from services.vlm_gateway.backends.openai import OpenAISettings
+from services.vlm_gateway.backends.openai_answers import AnswerError, check_goal_answer
+from services.vlm_gateway.backends.openai_prompts import verify_messages
 from services.vlm_gateway.errors import GatewayError
 from services.vlm_gateway.goal_parse import parse_goal
 from services.vlm_gateway.goal_words import GoalWords, default_words

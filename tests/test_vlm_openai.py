@@ -33,20 +33,24 @@ from hsgnav.contracts.messages import (
 )
 from services.vlm_gateway.backends.base import unit_rows
 from services.vlm_gateway.backends.openai import (
+    OpenAIBackend,
+    OpenAISettings,
+    parse_retry_after,
+    server_message,
+)
+from services.vlm_gateway.backends.openai_answers import (
+    AnswerError,
+    check_prior,
+    check_verdict,
+    parse_json_answer,
+    strip_thinking,
+)
+from services.vlm_gateway.backends.openai_prompts import (
     IMAGE_URL_PREFIX,
     PRIOR_SCHEMA_NAME,
     VERIFY_SCHEMA_NAME,
-    AnswerError,
-    OpenAIBackend,
-    OpenAISettings,
-    check_prior,
-    check_verdict,
     describe_objects,
-    parse_json_answer,
-    parse_retry_after,
     prior_messages,
-    server_message,
-    strip_thinking,
 )
 from services.vlm_gateway.errors import GatewayError
 from tests.fake_openai import FakeOpenAI, Fault, chat_completion, hash_vector

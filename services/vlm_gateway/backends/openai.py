@@ -18,7 +18,8 @@ never blocks a caller and never hands it an unchecked answer:
   the deadline is not slept: the call gives up at once with ``BACKEND_UNAVAILABLE``. Other
   4xx replies are ``BAD_REQUEST`` (with the server's message), never retried; retries used
   up are ``BACKEND_UNAVAILABLE`` naming the last failure.
-- **Answers are checked here**, whatever the server claims to enforce. ``prior``, ``verify``
+- **Answers are checked here** (:mod:`.openai_answers`; the prompts and schemas are
+  :mod:`.openai_prompts`), whatever the server claims to enforce. ``prior``, ``verify``
   (with TextInstanceNav's parsed goal and observations as text, when the request has them),
   ``frame_score`` (the frame's image and the prompt, or without an image a list of the
   frame's detections) and ``parse_goal`` (:mod:`.goal_prompts`) ask for JSON by
@@ -29,13 +30,13 @@ never blocks a caller and never hands it an unchecked answer:
   invalid answer, and a message naming what was wrong); still invalid is ``INVALID_ANSWER``.
   A reply that is not a chat completion at all is ``INVALID_ANSWER`` without repair: the
   server, not the model, is at fault.
-- **Circuit breaker.** ``breaker_failures`` consecutive calls ending in ``TIMEOUT``,
-  ``BACKEND_UNAVAILABLE`` or ``INVALID_ANSWER`` (after its repair turn) open it: calls then
-  fail at once with ``BACKEND_UNAVAILABLE`` for ``breaker_reset_s``; then one trial call is
-  let through (``half_open``) and its outcome closes or reopens the breaker. A server that
-  answers only garbage is as useless as one that does not answer, and each of its answers
-  costs two requests (issue 26: garbage JSON cost one request per step). Other answers
-  (a client error, a valid answer) count as a success.
+- **Circuit breaker** (:mod:`.breaker`). ``breaker_failures`` consecutive calls ending in
+  ``TIMEOUT``, ``BACKEND_UNAVAILABLE`` or ``INVALID_ANSWER`` (after its repair turn) open
+  it: calls then fail at once with ``BACKEND_UNAVAILABLE`` for ``breaker_reset_s``; then
+  one trial call is let through (``half_open``) and its outcome closes or reopens the
+  breaker. A server that answers only garbage is as useless as one that does not answer,
+  and each of its answers costs two requests (issue 26: garbage JSON cost one request per
+  step). Other answers (a client error, a valid answer) count as a success.
 - **Concurrency.** At most ``max_concurrency`` HTTP requests in flight per backend.
 - **API key.** Read once from the environment variable ``api_key_env`` and sent as
   ``Authorization: Bearer …`` when not empty; it is never logged nor kept in the settings.
@@ -44,16 +45,13 @@ never blocks a caller and never hands it an unchecked answer:
 from __future__ import annotations
 
 import asyncio
-import base64
 import email.utils
 import json
 import logging
 import os
 import random
-import re
 import time
-from collections.abc import Awaitable, Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Awaitable, Callable
 from datetime import UTC, datetime
 from typing import Any
 
@@ -64,10 +62,8 @@ import numpy as np
 from hsgnav.contracts.messages import (
     CaptionRequest,
     ErrorCode,
-    FrameDetection,
     FrameScoreRequest,
     Goal,
-    ObjectBrief,
     ParseGoalRequest,
     PriorRequest,
     PriorScore,
@@ -75,31 +71,44 @@ from hsgnav.contracts.messages import (
     VerifyRequest,
 )
 from services.vlm_gateway.backends.base import PROCEDURES, FrameScore, Verdict, unit_rows
+from services.vlm_gateway.backends.breaker import CircuitBreaker
 from services.vlm_gateway.backends.goal_prompts import (
     GOAL_SCHEMA,
     GOAL_SCHEMA_NAME,
-    GoalAnswerError,
-    check_goal,
-    goal_user_text,
-    observed_lines,
+)
+from services.vlm_gateway.backends.openai_answers import (
+    AnswerError,
+    check_frame_score,
+    check_goal_answer,
+    check_prior,
+    check_verdict,
+    parse_json_answer,
+    strip_thinking,
+)
+from services.vlm_gateway.backends.openai_prompts import (
+    FRAME_SCHEMA,
+    FRAME_SCHEMA_NAME,
+    PRIOR_SCHEMA_NAME,
+    PROMPT_VERSION,
+    VERIFY_SCHEMA,
+    VERIFY_SCHEMA_NAME,
+    Messages,
+    caption_messages,
+    frame_messages,
+    goal_messages,
+    prior_messages,
+    prior_schema,
+    repair_messages,
+    summarize_messages,
+    verify_messages,
 )
 from services.vlm_gateway.errors import GatewayError
-from services.vlm_gateway.goal_words import GoalWords, default_words
+from services.vlm_gateway.goal_words import default_words
 
 log = logging.getLogger(__name__)
 
-# Part of the cache fingerprint: bump on prompt edits. (Issue 25's additions change no
-# prompt of a request that could be sent before them: no bump.)
-PROMPT_VERSION = "openai-prompts/1"
-PRIOR_SCHEMA_NAME = "prior_scores"
-VERIFY_SCHEMA_NAME = "verify_verdict"
-FRAME_SCHEMA_NAME = "frame_score"
 RETRY_STATUSES = frozenset({408, 409, 429})       # and every 5xx
 SERVER_MESSAGE_CHARS = 300
-ANSWER_QUOTE_CHARS = 80
-IMAGE_URL_PREFIX = "data:image/jpeg;base64,"
-
-Messages = list[dict[str, Any]]
 
 
 class OpenAISettings(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
@@ -149,289 +158,6 @@ class OpenAISettings(msgspec.Struct, kw_only=True, forbid_unknown_fields=True):
                 raise ValueError(f"openai.{name}: must be at least 1, got {value}")
         if not 0.0 <= self.temperature <= 2.0:
             raise ValueError(f"openai.temperature: must be in [0, 2], got {self.temperature}")
-
-
-# --- prompts (pure) -----------------------------------------------------------------------
-
-_PLACE_SYSTEM = ("You describe places inside a house for a mobile robot's map. Answer with "
-                 "plain text only: no lists, no markdown, no preamble.")
-_JSON_SYSTEM = ("You help a mobile robot search a house for objects, using commonsense about "
-                "homes. Answer with JSON only: no markdown, no text before or after it.")
-PRIOR_SHAPE = ('{"scores": [{"id": "<candidate id>", "score": <number 0..1>, '
-               '"reason": "<a few words>"}]}')
-VERIFY_SHAPE = '{"match": <true or false>, "confidence": <number 0..1>, "reason": "<a few words>"}'
-FRAME_SHAPE = '{"score": <number 0..1>, "reason": "<a few words>"}'
-
-
-def describe_objects(objects: list[ObjectBrief]) -> str:
-    """``"red chair x2, table"``: colour and label, repeated ones counted, in first-seen order."""
-    counts: dict[str, int] = {}
-    for obj in objects:
-        name = f"{obj.color_name} {obj.label}".strip()
-        counts[name] = counts.get(name, 0) + 1
-    return ", ".join(name if n == 1 else f"{name} x{n}" for name, n in counts.items())
-
-
-def _user(text: str, image_jpeg: bytes = b"") -> dict[str, Any]:
-    """A user message; with an image, as content parts (image first, then the text)."""
-    if not image_jpeg:
-        return {"role": "user", "content": text}
-    url = IMAGE_URL_PREFIX + base64.b64encode(image_jpeg).decode("ascii")
-    return {"role": "user", "content": [{"type": "image_url", "image_url": {"url": url}},
-                                        {"type": "text", "text": text}]}
-
-
-def caption_messages(request: CaptionRequest) -> Messages:
-    lines = [f"Describe this zone of a house in at most {request.max_words} words: name the "
-             "likely room type (for example kitchen, bedroom, bathroom, hallway) and the "
-             "salient objects in it."]
-    if request.image_jpeg:
-        lines.append("The image shows the zone.")
-    if request.objects:
-        lines.append(f"Objects detected in the zone: {describe_objects(request.objects)}.")
-    if request.context:
-        lines.append(f"Context: {request.context}")
-    return [{"role": "system", "content": _PLACE_SYSTEM},
-            _user("\n".join(lines), request.image_jpeg)]
-
-
-def summarize_messages(request: SummarizeRequest) -> Messages:
-    zones = "\n".join(f"{i}. {text}" for i, text in enumerate(request.texts, 1))
-    lines = ["These are descriptions of the zones of one region of a house:", zones,
-             f"Summarise them into one description of the region in at most "
-             f"{request.max_words} words. Name the likely room type first, then the salient "
-             "objects."]
-    if request.context:
-        lines.append(f"Context: {request.context}")
-    return [{"role": "system", "content": _PLACE_SYSTEM}, _user("\n".join(lines))]
-
-
-def prior_messages(request: PriorRequest) -> Messages:
-    """The candidates go on one line as a JSON array of ``{"id", "description"}``."""
-    candidates = json.dumps([{"id": c.id, "description": c.description}
-                             for c in request.candidates], ensure_ascii=False)
-    text = "\n".join([
-        f"Target object: {request.target}",
-        "For each candidate place below, estimate the probability (a number from 0 to 1) that "
-        "the target object is located there, using commonsense about where such objects are "
-        "usually found in homes. Judge each candidate on its own: the scores need not sum "
-        "to 1.",
-        "Candidates, as a JSON array of {\"id\", \"description\"}:",
-        candidates,
-        "Answer with JSON only, in exactly this shape, with every candidate id exactly once:",
-        PRIOR_SHAPE,
-    ])
-    return [{"role": "system", "content": _JSON_SYSTEM}, _user(text)]
-
-
-def verify_messages(request: VerifyRequest) -> Messages:
-    lines = [f"Target instance: {request.target}"]
-    if request.description.strip():
-        lines.append(f"Found object: {request.description}")
-    if request.image_jpeg:
-        lines.append("The image shows the found object.")
-    lines += observed_lines(request)
-    lines += ["Is the found object the target instance? Check the category and every detail "
-              "the target states (colour, material, size, nearby objects, room); a different "
-              "category or a contradicting detail means no match. Give your confidence in "
-              "your answer as a number from 0 to 1.",
-              "Answer with JSON only, in exactly this shape:", VERIFY_SHAPE]
-    return [{"role": "system", "content": _JSON_SYSTEM},
-            _user("\n".join(lines), request.image_jpeg)]
-
-
-def goal_messages(request: ParseGoalRequest) -> Messages:
-    return [{"role": "system", "content": _JSON_SYSTEM}, _user(goal_user_text(request))]
-
-
-def describe_detections(detections: list[FrameDetection]) -> str:
-    """``"bed (0.92), lamp (0.60)"``: label and confidence, in detection order."""
-    return ", ".join(f"{d.label} ({d.score:.2f})" for d in detections)
-
-
-def frame_messages(request: FrameScoreRequest) -> Messages:
-    """With the frame's image: the image and the prompt (detections as a hint, if any);
-    without: the prompt against the list of what was detected in the frame."""
-    seen = describe_detections(request.detections)
-    if request.image_jpeg:
-        lines = ["The image is the robot's current camera view."]
-        if seen:
-            lines.append(f"An object detector found in it: {seen}.")
-    else:
-        lines = ["You cannot see the robot's current camera view; an object detector found "
-                 f"in it: {seen or 'nothing'}."]
-    lines += [f"Target: {request.target}",
-              f'Statement: "{request.prompt_text()}"',
-              "How well does the statement describe the view? Give a score from 0 (not at "
-              "all) to 1 (certainly): high when the target is in view, in between when what "
-              "is in view usually stands near the target or in the rooms where it is found.",
-              "Answer with JSON only, in exactly this shape:", FRAME_SHAPE]
-    return [{"role": "system", "content": _JSON_SYSTEM},
-            _user("\n".join(lines), request.image_jpeg)]
-
-
-def repair_messages(messages: Messages, answer: str, problem: str) -> Messages:
-    """The conversation again, plus the invalid answer and what was wrong with it."""
-    return [*messages, {"role": "assistant", "content": answer},
-            {"role": "user", "content": f"Your answer is invalid: {problem}. Answer again with "
-                                        "the corrected JSON only, in the shape asked for."}]
-
-
-def _unit_number() -> dict[str, Any]:
-    return {"type": "number", "minimum": 0, "maximum": 1}
-
-
-def prior_schema(ids: list[str]) -> dict[str, Any]:
-    """JSON schema of a prior answer; ids limited to the candidates' for constrained decoding."""
-    score = {"type": "object",
-             "properties": {"id": {"type": "string", "enum": ids}, "score": _unit_number(),
-                            "reason": {"type": "string"}},
-             "required": ["id", "score", "reason"], "additionalProperties": False}
-    return {"type": "object",
-            "properties": {"scores": {"type": "array", "items": score,
-                                      "minItems": len(ids), "maxItems": len(ids)}},
-            "required": ["scores"], "additionalProperties": False}
-
-
-VERIFY_SCHEMA: dict[str, Any] = {
-    "type": "object",
-    "properties": {"match": {"type": "boolean"}, "confidence": _unit_number(),
-                   "reason": {"type": "string"}},
-    "required": ["match", "confidence", "reason"], "additionalProperties": False}
-
-
-FRAME_SCHEMA: dict[str, Any] = {
-    "type": "object",
-    "properties": {"score": _unit_number(), "reason": {"type": "string"}},
-    "required": ["score", "reason"], "additionalProperties": False}
-
-
-# --- answers (pure) -----------------------------------------------------------------------
-
-
-class AnswerError(ValueError):
-    """A model answer that failed validation; the message says what was wrong."""
-
-
-_FENCE = re.compile(r"```(?:json)?\s*(.*?)\s*```", re.DOTALL | re.IGNORECASE)
-
-
-def strip_thinking(text: str) -> str:
-    """The answer without a reasoning block: text after the last ``</think>``; an
-    unterminated ``<think>`` (cut off while reasoning) leaves nothing."""
-    if "</think>" in text:
-        text = text.rsplit("</think>", 1)[1]
-    elif text.lstrip().startswith("<think>"):
-        return ""
-    return text.strip()
-
-
-def _clip(text: str) -> str:
-    return text if len(text) <= ANSWER_QUOTE_CHARS else text[:ANSWER_QUOTE_CHARS] + "…"
-
-
-def parse_json_answer(text: str) -> Any:
-    """The JSON value of an answer, bare or inside a ```json fence."""
-    body = strip_thinking(text)
-    if not body:
-        raise AnswerError("the answer is empty")
-    try:
-        return json.loads(body)
-    except json.JSONDecodeError:
-        fenced = _FENCE.search(body)
-        if fenced:
-            try:
-                return json.loads(fenced.group(1))
-            except json.JSONDecodeError:
-                pass
-    raise AnswerError(f"the answer is not JSON: {_clip(body)!r}")
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _check_unit(value: Any, where: str, problems: list[str]) -> None:
-    if not _is_number(value):
-        problems.append(f"{where} must be a number, got {_clip(json.dumps(value))}")
-    elif not 0.0 <= value <= 1.0:       # False for NaN too
-        problems.append(f"{where} = {value} is not in [0, 1]")
-
-
-def _check_reason(value: Any, where: str, problems: list[str]) -> None:
-    if not isinstance(value, str):
-        problems.append(f"{where} must be a string")
-
-
-def _raise_if(problems: list[str]) -> None:
-    if problems:
-        shown = problems[:5] + ([f"and {len(problems) - 5} more"] if len(problems) > 5 else [])
-        raise AnswerError("; ".join(shown))
-
-
-def check_prior(answer: Any, ids: list[str]) -> list[PriorScore]:
-    """One score per candidate id, in ``ids`` order; keys beyond the schema are ignored."""
-    if not isinstance(answer, dict) or not isinstance(answer.get("scores"), list):
-        raise AnswerError('expected an object {"scores": [...]}')
-    problems: list[str] = []
-    known = set(ids)
-    seen: set[str] = set()
-    found: dict[str, PriorScore] = {}
-    for i, entry in enumerate(answer["scores"]):
-        cid = entry.get("id") if isinstance(entry, dict) else None
-        if not isinstance(cid, str):
-            problems.append(f"scores[{i}] must be an object with a string id")
-            continue
-        if cid not in known:
-            problems.append(f"'{cid}' is not a candidate id")
-        elif cid in seen:
-            problems.append(f"'{cid}' appears more than once")
-        seen.add(cid)
-        score, reason = entry.get("score"), entry.get("reason", "")
-        before = len(problems)
-        _check_unit(score, f"score of '{cid}'", problems)
-        _check_reason(reason, f"reason of '{cid}'", problems)
-        if len(problems) == before and cid in known:
-            found.setdefault(cid, PriorScore(id=cid, score=float(score), reason=reason))
-    missing = [cid for cid in ids if cid not in seen]
-    if missing:
-        problems.append(f"missing candidate ids: {', '.join(repr(c) for c in missing)}")
-    _raise_if(problems)
-    return [found[cid] for cid in ids]
-
-
-def check_verdict(answer: Any) -> Verdict:
-    if not isinstance(answer, dict):
-        raise AnswerError('expected an object {"match", "confidence", "reason"}')
-    problems: list[str] = []
-    match = answer.get("match")
-    if not isinstance(match, bool):
-        problems.append(f"match must be true or false, got {_clip(json.dumps(match))}")
-    _check_unit(answer.get("confidence"), "confidence", problems)
-    reason = answer.get("reason", "")
-    _check_reason(reason, "reason", problems)
-    _raise_if(problems)
-    return Verdict(match=match, confidence=float(answer["confidence"]), reason=reason)
-
-
-def check_goal_answer(answer: Any, request: ParseGoalRequest,
-                      words: GoalWords | None = None) -> Goal:
-    """:func:`.goal_prompts.check_goal`, its failures as :class:`AnswerError`."""
-    try:
-        return check_goal(answer, request, words or default_words())
-    except GoalAnswerError as exc:
-        raise AnswerError(str(exc)) from None
-
-
-def check_frame_score(answer: Any) -> FrameScore:
-    if not isinstance(answer, dict):
-        raise AnswerError('expected an object {"score", "reason"}')
-    problems: list[str] = []
-    _check_unit(answer.get("score"), "score", problems)
-    reason = answer.get("reason", "")
-    _check_reason(reason, "reason", problems)
-    _raise_if(problems)
-    return FrameScore(score=float(answer["score"]), reason=reason)
 
 
 def server_message(content: bytes) -> str:
@@ -493,75 +219,6 @@ class _EmbeddingRow(msgspec.Struct):
 
 class _EmbeddingList(msgspec.Struct):
     data: list[_EmbeddingRow]
-
-
-# --- circuit breaker ------------------------------------------------------------------
-
-_BREAKER_FAILURES = frozenset({ErrorCode.TIMEOUT, ErrorCode.BACKEND_UNAVAILABLE,
-                               ErrorCode.INVALID_ANSWER})
-
-
-class CircuitBreaker:
-    """closed -> (``failures`` consecutive failed calls) -> open -> (``reset_s``) ->
-    half_open: one trial call; its success closes, its failure reopens."""
-
-    def __init__(self, failures: int, reset_s: float,
-                 clock: Callable[[], float] = time.monotonic) -> None:
-        self._needed = failures
-        self._reset_s = reset_s
-        self._clock = clock
-        self._consecutive = 0
-        self._opened_at: float | None = None
-        self._trial = False
-        self.opened = 0                 # times it opened
-
-    def state(self) -> str:
-        if self._opened_at is None:
-            return "closed"
-        return "half_open" if self._clock() - self._opened_at >= self._reset_s else "open"
-
-    @contextmanager
-    def call(self) -> Iterator[None]:
-        """Admit one call (or fail fast) and record how it ended."""
-        state = self.state()
-        if state == "open":
-            left = self._reset_s - (self._clock() - self._opened_at)
-            raise GatewayError(ErrorCode.BACKEND_UNAVAILABLE,
-                               f"openai: circuit open, retry in {max(left, 0.0):.1f} s")
-        if state == "half_open":
-            if self._trial:
-                raise GatewayError(ErrorCode.BACKEND_UNAVAILABLE,
-                                   "openai: circuit half-open, a trial call is in flight")
-            self._trial = True
-        trial = state == "half_open"
-        try:
-            yield
-        except GatewayError as exc:
-            if exc.code in _BREAKER_FAILURES:
-                self._failed(trial)
-            else:
-                self._succeeded()
-            raise
-        except BaseException:           # cancelled: says nothing about the server
-            if trial:
-                self._trial = False
-            raise
-        else:
-            self._succeeded()
-
-    def _succeeded(self) -> None:
-        self._consecutive = 0
-        self._opened_at = None
-        self._trial = False
-
-    def _failed(self, trial: bool) -> None:
-        self._consecutive += 1
-        if trial or (self._opened_at is None and self._consecutive >= self._needed):
-            self._opened_at = self._clock()
-            self._trial = False
-            self.opened += 1
-            log.warning("openai: circuit open after %d failed calls, for %.0f s",
-                        self._consecutive, self._reset_s)
 
 
 # --- the backend ----------------------------------------------------------------------
