@@ -195,7 +195,7 @@ def archive(run_dirs: list[Path], out: Path, commit: str | None = None,
             meta["commit"] = commit
             meta["commit_source"] = "given to archive_runs.py (run.json had none)"
         if this_environment and not meta.get("environment"):
-            from hsgnav.evaluation import environment
+            from hsgnav.provenance import environment
 
             meta["environment"] = environment()
             meta["environment_source"] = ("archive_runs.py's interpreter, said to be the "

@@ -149,7 +149,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """The demo is an evaluation (:func:`hsgnav.evaluation.run_matrix`) of the demo's
     agents on its own houses: the same checks, progress, pictures, watchdog and report."""
     from hsgnav.episodes.model import load_episodes
-    from hsgnav.evaluation import parse_run, run_matrix
+    from hsgnav.evaluation import run_matrix
+    from hsgnav.run_spec import parse_run
 
     data_dir = Path(args.data)
     episodes_file = prepare_demo(data_dir, houses=args.houses, per_house=args.per_house,
@@ -206,7 +207,8 @@ def eval_experiment(args: argparse.Namespace):
 
 def cmd_eval(args: argparse.Namespace) -> int:
     from hsgnav.episodes.model import load_episodes
-    from hsgnav.evaluation import RunSpecError, long_episodes, parse_run, run_matrix
+    from hsgnav.evaluation import long_episodes, run_matrix
+    from hsgnav.run_spec import RunSpecError, parse_run
 
     exp = eval_experiment(args)
     exp.check_settings()
@@ -242,7 +244,6 @@ def cmd_run(args: argparse.Namespace) -> int:
     watched as :class:`hsgnav.supervise.RunningServices` (one that dies or stops beating
     interrupts the episode, which runs again once every service is alive)."""
     from hsgnav.episodes.model import load_episodes
-    from hsgnav.evaluation import parse_run
     from hsgnav.report import (
         SUMMARY_HEADER,
         markdown_table,
@@ -253,6 +254,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_pictures,
         write_results,
     )
+    from hsgnav.run_spec import parse_run
     from hsgnav.runtime.config import ServiceConfig, load_config
     from hsgnav.supervise import RunningServices, supervise
 

@@ -60,7 +60,7 @@ class Run:
     commit: str | None = None          # run.json's code commit; None: not recorded
     # commit -> episodes it ran, from the lines' ``commit`` (run.json's for a line without)
     episode_commits: Mapping[str, int] = field(default_factory=dict)
-    # package -> version (hsgnav.evaluation.environment); None: not recorded
+    # package -> version (hsgnav.provenance.environment); None: not recorded
     environment: Mapping[str, str] | None = None
 
     def irregular(self) -> dict[str, int]:

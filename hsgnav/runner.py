@@ -51,7 +51,7 @@ class EpisodeResult:
     error: str | None
     wall_s: float
     map: MapSnapshot | None = None     # the mapper's last state, when maps are collected
-    # the code that ran it (hsgnav.evaluation.code_version), set by the evaluation; a
+    # the code that ran it (hsgnav.provenance.code_version), set by the evaluation; a
     # --resume'd run can hold episodes of several commits
     commit: str | None = None
     planner: PlannerSummary | None = None   # planner/@rpc/summary; None: not answered

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from hsgnav.evaluation import check_run, parse_run
+from hsgnav.run_spec import check_run, parse_run
 from hsgnav.runtime.config import load_config
 from services.planner.config import PlannerConfig
 from services.vlm_gateway.service import GatewayConfig

@@ -10,7 +10,7 @@ import pytest
 from hsgnav.cli import main
 from hsgnav.episodes import load_episodes
 from hsgnav.eval_runs import load_run
-from hsgnav.evaluation import code_version, environment
+from hsgnav.provenance import code_version, environment
 from tests.conftest import DATA
 
 
@@ -368,7 +368,7 @@ def test_a_backend_whose_extra_is_missing_is_refused_when_the_config_loads(monke
     any process starts (like hsg.recording without rerun-sdk)."""
     import importlib.util
 
-    from hsgnav.evaluation import RunSpecError, check_run, parse_run
+    from hsgnav.run_spec import RunSpecError, check_run, parse_run
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec",

@@ -9,17 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from hsgnav import evaluation
+from hsgnav import provenance
 from hsgnav.episodes.model import Episode
-from hsgnav.evaluation import (
-    RunSpecError,
-    check_model_server,
-    check_run,
-    code_version,
-    deal_by_scene,
-    long_episodes,
-    parse_run,
-)
+from hsgnav.evaluation import deal_by_scene, long_episodes
+from hsgnav.provenance import code_version
+from hsgnav.run_spec import RunSpecError, check_model_server, check_run, parse_run
 
 
 def test_a_run_is_an_agent_with_planner_or_service_keys():
@@ -110,10 +104,10 @@ def test_environment_names_python_and_the_installed_numeric_packages():
     import numpy
     import scipy
 
-    env = evaluation.environment()
+    env = provenance.environment()
     assert env["python"] == platform.python_version()
     assert env["numpy"] == numpy.__version__ and env["scipy"] == scipy.__version__
-    assert set(env) <= {"python", "cpu", "blas", *evaluation.NUMERIC_PACKAGES}
+    assert set(env) <= {"python", "cpu", "blas", *provenance.NUMERIC_PACKAGES}
     assert "openblas" in env.get("blas", "openblas")   # the kernels numpy picked, if known
 
 
@@ -121,7 +115,7 @@ def test_environment_lists_the_same_blas_whatever_the_caller_imported():
     """OpenCV bundles its own OpenBLAS: loaded or not before the call, the record is one."""
     code = ("import sys, json\n"
             "if sys.argv[1] == 'cv2': import cv2\n"
-            "from hsgnav.evaluation import environment\n"
+            "from hsgnav.provenance import environment\n"
             "print(json.dumps(environment().get('blas')))")
     out = [subprocess.run([sys.executable, "-c", code, first], capture_output=True,
                           text=True, check=True).stdout for first in ("cv2", "plain")]
@@ -130,7 +124,7 @@ def test_environment_lists_the_same_blas_whatever_the_caller_imported():
 
 def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
     """``run.json``'s ``commit``: the short hash of HEAD (+dirty), None without git."""
-    root = Path(evaluation.__file__).resolve().parent.parent
+    root = Path(provenance.__file__).resolve().parent.parent
     head = subprocess.run(["git", "-C", str(root), "rev-parse", "--short=12", "HEAD"],
                           capture_output=True, text=True)
     if head.returncode == 0:
@@ -141,7 +135,7 @@ def test_code_version_is_the_checkouts_commit_or_none(monkeypatch):
     def no_git(*args, **kwargs):
         raise FileNotFoundError("git")
 
-    monkeypatch.setattr(evaluation.subprocess, "run", no_git)
+    monkeypatch.setattr(provenance.subprocess, "run", no_git)
     assert code_version() is None
 
 
@@ -149,7 +143,8 @@ def test_settings_from_the_environment_are_recorded_and_a_resume_must_keep_them(
                                                                                  monkeypatch):
     import json
 
-    from hsgnav.evaluation import RunSpecError, check_resume_settings, environment_settings
+    from hsgnav.evaluation import check_resume_settings, environment_settings
+    from hsgnav.run_spec import RunSpecError
 
     monkeypatch.chdir(tmp_path)
     env = {"HSGNAV_REALTIME_HZ": "2", "HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_ROBOT": "r3",

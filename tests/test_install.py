@@ -6,7 +6,7 @@ import importlib.metadata
 import re
 from pathlib import Path
 
-from hsgnav.evaluation import NUMERIC_PACKAGES
+from hsgnav.provenance import NUMERIC_PACKAGES
 
 ROOT = Path(__file__).resolve().parent.parent
 PIN = re.compile(r"^([A-Za-z0-9_.-]+)==(\S+)$")

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hsgnav.contracts.messages import Frontier
-from hsgnav.evaluation import parse_run
+from hsgnav.run_spec import parse_run
 from hsgnav.runner import Runner
 from hsgnav.runtime.config import ConfigError, load_config
 from hsgnav.runtime.service import start_service
