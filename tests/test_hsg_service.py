@@ -77,6 +77,22 @@ async def next_graph(sub, *, step=None, described=False, timeout_s=10.0):
             return graph
 
 
+async def drawn(path, timeout_s: float = 30.0) -> int:
+    """The size of ``path`` once it is written, i.e. there and the same size 0.1 s apart
+    (pictures are drawn off the service's loop, later under load): waits up to
+    ``timeout_s``, then fails naming the file."""
+    loop = asyncio.get_running_loop()
+    deadline, size = loop.time() + timeout_s, -1
+    while True:
+        now = path.stat().st_size if path.exists() else -1
+        if now > 0 and now == size:
+            return now
+        if loop.time() > deadline:
+            raise AssertionError(f"{path} not drawn within {timeout_s} s")
+        size = now
+        await asyncio.sleep(0.1)
+
+
 def test_the_last_episode_gets_its_picture_when_its_closing_update_comes_too_late(
         run, tmp_path):
     # picture_every 0 (the evaluation's setting) draws at the episode's end only; the runner
@@ -90,9 +106,8 @@ def test_the_last_episode_gets_its_picture_when_its_closing_update_comes_too_lat
             await next_graph(graphs, step=0)
             await pub.put(update("e1", 1, [], done=True))
             await next_graph(graphs, step=1)
-            await asyncio.sleep(0.5)
             first = tmp_path / "hsg" / "e1" / "graph.png"
-            assert first.stat().st_size > 10_000          # drawn at its end, as before
+            assert await drawn(first) > 10_000            # drawn at its end, as before
             await pub.put(update("e2", 0, OBJECTS, full=True))
             await next_graph(graphs, step=0)
             await asyncio.sleep(0.2)
