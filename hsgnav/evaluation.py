@@ -249,10 +249,13 @@ def environment_settings(environ: Mapping[str, str]) -> dict[str, str]:
     """The ``HSGNAV_*`` settings a run's processes got from the caller's environment (its
     frame size, ``HSGNAV_REALTIME_HZ``, ``HSGNAV_ANSWER_LATENCY_STEPS`` ...): recorded in
     ``run.json``, since they change the episodes as much as the run's own keys do. A value
-    under the current folder is written relative to it (no path of this machine)."""
+    under the current folder is written relative to it (no path of this machine). The
+    runner's own keys (``HSGNAV_RUNNER__*``, :class:`hsgnav.supervise.RunnerConfig`: when
+    a service counts as stuck) change no episode and are left out."""
     here = os.getcwd().rstrip(os.sep) + os.sep
     return {k: v.replace(here, "") for k, v in sorted(environ.items())
-            if k.startswith("HSGNAV_") and k != "HSGNAV_ROBOT"}
+            if k.startswith("HSGNAV_") and k != "HSGNAV_ROBOT"
+            and not k.startswith("HSGNAV_RUNNER__")}
 
 
 def check_resume_settings(run_json: Path, settings: dict[str, str]) -> None:

@@ -25,13 +25,30 @@ import logging
 import os
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Annotated
+
+import msgspec
 
 from hsgnav.episodes.model import Episode
+from hsgnav.runtime.config import ServiceConfig
+from hsgnav.runtime.heartbeat import STALE_S
 
 log = logging.getLogger(__name__)
 
 MAX_RESTARTS = 3   # pipeline restarts in a row without an episode finished in between
 RERUNS = 2         # times one episode is run again after a fault cut it short
+
+
+class RunnerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
+    """The runner's keys (``HSGNAV_RUNNER__*``): how it watches its pipeline. They decide
+    when a service counts as stuck, not what an episode does, so a run's ``run.json`` does
+    not hold them among its settings and a ``--resume`` may change them."""
+
+    # No heartbeat for this long: the service is stuck, and the pipeline is restarted. On a
+    # machine shared with heavier work (a lane at a high nice value) a service can be
+    # starved that long without being stuck: raise it there (session 24: a TextNav run at
+    # autogroup nice 19 beside eight lanes ended after three such restarts in a row).
+    heartbeat_stale_s: Annotated[float, msgspec.Meta(gt=0)] = STALE_S
 
 
 class Pipeline:
@@ -219,7 +236,7 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
     without finishing an episode in between, ends the run."""
     from hsgnav.report import video_factory
     from hsgnav.runner import EpisodeResult, Runner, wait_for_services
-    from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.config import load_config
     from hsgnav.runtime.heartbeat import Watchdog
     from hsgnav.runtime.node import Node
 
@@ -230,7 +247,7 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
     in_a_row = 0
     while queue:
         env = {**os.environ, **client_env, "HSGNAV_ROBOT": pipeline.robot}
-        config = load_config(ServiceConfig, "runner", environ=env)
+        config = load_config(RunnerConfig, "runner", environ=env)
         node = await Node.open(config.zenoh, config.robot)
         gateway_seen.restarted()
         death = None
@@ -249,8 +266,9 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
                             video=video_factory(pipeline.out_dir / pipeline.spec.name,
                                                 pipeline.scenes_dir, pipeline.spec.services)
                             if video else None)
-            watchdog = Watchdog(node, pipeline.spec.services)
-            await watchdog.ready()
+            watchdog = Watchdog(node, pipeline.spec.services,
+                                stale_s=config.heartbeat_stale_s)
+            await watchdog.ready(2 * config.heartbeat_stale_s)
             while queue and not death:
                 episode = queue[0]
                 task = asyncio.ensure_future(runner.run_one(episode))
@@ -289,9 +307,12 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
         if queue:
             in_a_row += 1
             if in_a_row > MAX_RESTARTS:
+                hint = (f"; a service starved of CPU on a loaded machine looks stuck too: "
+                        f"HSGNAV_RUNNER__HEARTBEAT_STALE_S (now {config.heartbeat_stale_s:g} "
+                        f"s) waits longer" if "no heartbeat" in str(death) else "")
                 raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
                                    f"{death}, {MAX_RESTARTS} restarts in a row already "
-                                   f"(logs in {pipeline.where})")
+                                   f"(logs in {pipeline.where}){hint}")
             log.error("run %s worker %d: %s; restarting it%s", pipeline.spec.name,
                       pipeline.worker, death,
                       f" and running {queue[0].episode_id} again"

@@ -148,7 +148,8 @@ def test_settings_from_the_environment_are_recorded_and_a_resume_must_keep_them(
 
     monkeypatch.chdir(tmp_path)
     env = {"HSGNAV_REALTIME_HZ": "2", "HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_ROBOT": "r3",
-           "HSGNAV_VLM_GATEWAY__CACHE_PATH": str(tmp_path / "c.sqlite"), "PATH": "/bin"}
+           "HSGNAV_VLM_GATEWAY__CACHE_PATH": str(tmp_path / "c.sqlite"), "PATH": "/bin",
+           "HSGNAV_RUNNER__HEARTBEAT_STALE_S": "30"}     # the runner's: changes no episode
     settings = environment_settings(env)
     assert settings == {"HSGNAV_REALTIME_HZ": "2", "HSGNAV_SIM__WIDTH_PX": "320",
                         "HSGNAV_VLM_GATEWAY__CACHE_PATH": "c.sqlite"}
@@ -163,6 +164,20 @@ def test_settings_from_the_environment_are_recorded_and_a_resume_must_keep_them(
     with pytest.raises(RunSpecError, match="HSGNAV_SIM__WIDTH_PX is '\\(unset\\)' here"):
         check_resume_settings(run_json, {"HSGNAV_REALTIME_HZ": "2",
                                          "HSGNAV_VLM_GATEWAY__CACHE_PATH": "c.sqlite"})
+
+
+def test_the_runner_waits_as_long_as_its_setting_says_before_a_silent_service_is_stuck():
+    from hsgnav.runtime.config import ConfigError, load_config
+    from hsgnav.runtime.heartbeat import STALE_S
+    from hsgnav.supervise import RunnerConfig
+
+    assert load_config(RunnerConfig, "runner", environ={}).heartbeat_stale_s == STALE_S
+    config = load_config(RunnerConfig, "runner",
+                         environ={"HSGNAV_RUNNER__HEARTBEAT_STALE_S": "30",
+                                  "HSGNAV_SIM__WIDTH_PX": "320"})    # another's: ignored
+    assert config.heartbeat_stale_s == 30.0
+    with pytest.raises(ConfigError, match="heartbeat_stale_s"):
+        load_config(RunnerConfig, "runner", environ={"HSGNAV_RUNNER__HEARTBEAT_STALE_S": "0"})
 
 
 def test_irregular_service_events_show_on_stderr_when_a_run_ends(tmp_path, capsys):
