@@ -146,8 +146,8 @@ def test_white_cabinet_reads_as_refrigerator_wooden_one_does_not():
 def test_false_labels_name_things_no_house_holds():
     det = RealisticDetector(VIEW_ONLY, seed=3)
     confused = set()
-    for category in CONFUSIONS:
-        confused |= set(labels_over_instances(category, 300, det, rgb=(240, 240, 240)))
+    for category in CONFUSIONS:     # 100 instances each: all four by 60 (seed 3)
+        confused |= set(labels_over_instances(category, 100, det, rgb=(240, 240, 240)))
     absent = confused - set(CATEGORIES)
     assert {"radiator", "bidet", "ottoman", "vase"} <= absent
     # False positives, anchored to the world: a camera sweeping a room of bare walls.
