@@ -218,12 +218,14 @@ def run_spec_text(run: LatencyRun, base_url: str) -> str:
 
 def eval_argv(run: LatencyRun, base_url: str, *, episodes: Path, scenes: Path,
               detector: str, limit: int, max_steps: int, workers: int) -> list[str]:
-    """The ``hsgnav eval`` command of ``run`` (this Python, resumable, no pictures)."""
-    return [sys.executable, "-m", "hsgnav", "eval", "--episodes", str(episodes),
-            "--scenes", str(scenes), "--detector", detector, "--limit", str(limit),
+    """The ``hsgnav eval`` command of ``run`` (this Python, resumable, no pictures), run in
+    the checkout: its paths relative to it where under it, so that no path of this machine
+    goes into the run's ``run.json``."""
+    return [sys.executable, "-m", "hsgnav", "eval", "--episodes", _relative(episodes),
+            "--scenes", _relative(scenes), "--detector", detector, "--limit", str(limit),
             "--max-steps", str(max_steps), "--workers", str(workers), "--resume",
             "--no-pictures", "--no-progress", "--no-report",
-            "--run", run_spec_text(run, base_url), "--out", str(run.out_dir)]
+            "--run", run_spec_text(run, base_url), "--out", _relative(run.out_dir)]
 
 
 class RequestTally(list):

@@ -80,6 +80,13 @@ def test_bench_latency_runs_one_eval_per_latency_k_and_agent_with_loadable_setti
                                detector="realistic", limit=40, max_steps=500, workers=1)
         assert argv[argv.index("--out") + 1] == str(run.out_dir) and "--resume" in argv
     assert len(cache_paths) == len(runs)   # a fresh cache per run, so per latency
+    # under the checkout (where the evals run), relative: no path of this machine in run.json
+    inside = bench.build_runs([2.0], ["hsg"], out=ROOT / "runs" / "latency", period_s=0.5)[0]
+    argv = bench.eval_argv(inside, url, episodes=ROOT / "runs" / "bench-dev" / "e.json.gz",
+                           scenes=ROOT / "runs" / "bench-dev" / "scenes", detector="realistic",
+                           limit=40, max_steps=500, workers=1)
+    assert [argv[argv.index(o) + 1] for o in ("--episodes", "--scenes", "--out")] == [
+        "runs/bench-dev/e.json.gz", "runs/bench-dev/scenes", "runs/latency/L2_k4"]
     assert bench.build_runs([2.0], ["hsg"], out=tmp_path, period_s=0.5, k=3)[0].k == 3
     only = bench.build_runs([2.0], ["hsg"], out=tmp_path, period_s=0.5,
                             procedures=["prior"])[0]
