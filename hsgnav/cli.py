@@ -255,8 +255,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         write_results,
     )
     from hsgnav.run_spec import parse_run
-    from hsgnav.runtime.config import ServiceConfig, load_config
-    from hsgnav.supervise import RunningServices, supervise
+    from hsgnav.runtime.config import load_config
+    from hsgnav.supervise import RunnerConfig, RunningServices, supervise
 
     data_dir = Path(args.data)
     if args.prepare_demo:
@@ -266,7 +266,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     episodes = load_episodes(episodes_file)[: args.limit]
     out_dir = data_dir / "results" / args.agent
     spec = parse_run(f"{args.agent}={args.agent}")
-    services = RunningServices(spec, load_config(ServiceConfig, "runner").robot,
+    services = RunningServices(spec, load_config(RunnerConfig, "runner").robot,
                                out_dir=data_dir / "results", scenes_dir=data_dir / "scenes")
     print(stream_header(), flush=True)
 
@@ -332,8 +332,9 @@ def cmd_info(args: argparse.Namespace) -> int:
     from hsgnav.contracts.messages import InfoRequest
     from hsgnav.contracts.registry import info_channel
     from hsgnav.launcher import read_launch_file
-    from hsgnav.runtime.config import ServiceConfig, load_config
+    from hsgnav.runtime.config import load_config
     from hsgnav.runtime.node import Node, RpcError
+    from hsgnav.supervise import RunnerConfig
 
     environ = dict(os.environ)
     where = "HSGNAV_ZENOH__CONNECT" if "HSGNAV_ZENOH__CONNECT" in environ else "Zenoh's default"
@@ -345,7 +346,7 @@ def cmd_info(args: argparse.Namespace) -> int:
         print(f"hsgnav info: joining {launch['endpoint']} from {where}", file=sys.stderr)
 
     async def main() -> int:
-        config = load_config(ServiceConfig, "runner", environ=environ)
+        config = load_config(RunnerConfig, "runner", environ=environ)
         node = await Node.open(config.zenoh, config.robot)
         try:
             names = await node.alive_services()
