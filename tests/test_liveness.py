@@ -171,5 +171,7 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
             launch.wait()
             raise
     assert read_launch_file(launch_file) is None and not launch_file.exists()
-    out = subprocess.run(info, env=env, capture_output=True, text=True, timeout=60)
+    # the runner's own keys (hsgnav.supervise.RunnerConfig) are the runner's, not unknown
+    out = subprocess.run(info, env={**env, "HSGNAV_RUNNER__HEARTBEAT_STALE_S": "30"},
+                         capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "no service of robot 'robot0' answered" in out.stderr
