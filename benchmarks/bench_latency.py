@@ -41,18 +41,28 @@ own clock), into ``OUT/L{L}_rt{HZ}/{AGENT}/``; the table's idle steps per episod
 ticks the robot stood still because no action was in (``EpisodeMetrics.idle_steps``).
 Real time is not deterministic: run it on an otherwise idle machine, more than once.
 
+``--answers offline``: no server; the gateway's offline backend answers every procedure
+itself, each answer ``L`` after its call, ``--slots`` at once (``vlm_gateway.delay``,
+services/vlm_gateway/backends/delayed.py). The fake server's answers carry no knowledge
+(one fixed caption for every zone, a prior of 0.9 when the target's word is in the
+description and 0.1 otherwise), so with it a late answer costs nothing because no answer
+helps; with offline answers the runs show what arrival time alone costs an agent whose
+answers matter, and L = 0 with k = 0 is the offline agent itself.
+
 ``--dry-run`` prints each run's command and environment and runs nothing. Episodes default
 to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, made when
 missing), its first ``--limit`` episodes.
 
     python benchmarks/bench_latency.py [--latencies 0,0.5,2,5] [--agents hsg,greedy-semantic]
-        [--step-period-s 0.5] [--k K] [--k0] [--slots 8] [--limit 40] [--max-steps 500]
+        [--step-period-s 0.5] [--k K] [--k0] [--answers fake|offline] [--slots 8]
+        [--limit 40] [--max-steps 500]
         [--out runs/latency] [--workers 1] [--detector realistic] [--dry-run]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -76,6 +86,7 @@ DEV_SET = ROOT / "runs" / "bench-dev"
 FRAME_ENV = {"HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
 RECORD = "bench_latency.json"                  # per run folder: one entry per invocation
 URL_PLACEHOLDER = "http://127.0.0.1:PORT/v1"     # the server's port is known once it runs
+ANSWERS = ("fake", "offline")                    # --answers: whose answers, see main's help
 HEADER = ("latency s", "k", "agent", "episodes", "SR %", "SPL", "wall/ep median s",
           "wall/ep p90 s", "planner waits", "hsg waits", "idle steps/ep", "deduplicated",
           "gateway errors", "HTTP requests")
@@ -92,6 +103,7 @@ class LatencyRun:
     out_dir: Path                   # OUT/L{L}_k{k} (real time: OUT/L{L}_rt{Hz}), its --out
     settings: tuple[tuple[str, str], ...]
     realtime_hz: float = 0.0
+    answers: str = "fake"           # "fake": the fake OpenAI server; "offline": delayed
 
     @property
     def run_dir(self) -> Path:
@@ -159,17 +171,24 @@ def deadline_keys(latency_s: float, services: tuple[str, ...]) -> list[tuple[str
 def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s: float,
                k: int | None = None, k0: bool = False, slots: int = 8,
                procedures: list[str] | None = None, cache: bool = True,
-               realtime_hz: float = 0.0) -> list[LatencyRun]:
+               realtime_hz: float = 0.0, answers: str = "fake") -> list[LatencyRun]:
     """Every (latency, k, agent) run in order: per latency its k (``k``, else
     :func:`latency_steps`), then 0 with ``k0``; ``procedures`` None routes every procedure
     to the server, else only those; ``cache=False`` switches the gateway's cache off.
     ``realtime_hz`` > 0: real time at that rate instead of lockstep (k does not apply: an
-    answer is used when it arrives), one run per latency and agent."""
+    answer is used when it arrives), one run per latency and agent. ``answers``
+    "offline": no server, the offline backend's own answers at the latency
+    (``vlm_gateway.delay``, ``slots`` at once; ``procedures`` does not apply)."""
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         raise ValueError(f"--agents: unknown {', '.join(unknown)} (known: {', '.join(AGENTS)})")
     if slots < 1:
         raise ValueError(f"--slots: must be >= 1, got {slots}")
+    if answers not in ANSWERS:
+        raise ValueError(f"--answers: must be one of {', '.join(ANSWERS)}, got '{answers}'")
+    if answers == "offline" and procedures is not None:
+        raise ValueError("--procedures: only with --answers fake (offline answers every "
+                         "procedure itself)")
     if k is not None and k < 0:
         raise ValueError(f"--k: must be >= 0, got {k}")
     if not realtime_hz >= 0 or not math.isfinite(realtime_hz):
@@ -190,13 +209,18 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
                 if "vlm_gateway" not in services:
                     raise ValueError(f"--agents: {agent} runs no vlm_gateway")
                 keys: list[tuple[str, str]] = []
-                if procedures is None:
+                if answers == "offline":   # at 0 s nothing is delayed: the offline agent
+                    if latency > 0:
+                        keys += [("vlm_gateway.delay.latency_s", f"{latency:g}"),
+                                 ("vlm_gateway.delay.slots", str(slots))]
+                elif procedures is None:
                     keys.append(("vlm_gateway.backend", "openai"))
                 else:
                     keys += [(f"vlm_gateway.routes.{p}", "openai") for p in procedures]
-                keys += [("vlm_gateway.openai.max_concurrency", str(slots)),
-                         ("vlm_gateway.cache_path",
-                          _relative(out_dir / agent / "vlm_cache.sqlite"))]
+                if answers == "fake":
+                    keys.append(("vlm_gateway.openai.max_concurrency", str(slots)))
+                keys.append(("vlm_gateway.cache_path",
+                             _relative(out_dir / agent / "vlm_cache.sqlite")))
                 if not cache:
                     keys.append(("vlm_gateway.cache_enabled", "false"))
                 keys += deadline_keys(latency, services)
@@ -205,14 +229,16 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
                 else:
                     keys += [(f"{s}.answer_latency_steps", str(steps)) for s in services]
                 runs.append(LatencyRun(latency, steps, agent, out_dir, tuple(keys),
-                                       realtime_hz))
+                                       realtime_hz, answers))
     return runs
 
 
 def run_spec_text(run: LatencyRun, base_url: str) -> str:
     """The ``--run`` of ``hsgnav eval``: ``AGENT=AGENT:KEY=VALUE,...`` with the server's
     URL."""
-    keys = [*run.settings, ("vlm_gateway.openai.base_url", base_url)]
+    keys = [*run.settings]
+    if run.answers == "fake":
+        keys.append(("vlm_gateway.openai.base_url", base_url))
     return f"{run.agent}={run.agent}:" + ",".join(f"{k}={v}" for k, v in keys)
 
 
@@ -320,26 +346,30 @@ def table(runs: list[LatencyRun]) -> str:
 
 
 def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
-    """One run against a fresh fake server of its latency; the eval's exit code. What the
-    invocation saw is appended to the run's ``bench_latency.json`` (module docstring)."""
+    """One run against a fresh fake server of its latency (``--answers offline``: none, the
+    gateway delays its own answers); the eval's exit code. What the invocation saw is
+    appended to the run's ``bench_latency.json`` (module docstring)."""
     from tests.fake_openai import FakeOpenAI
 
     tally = RequestTally()
-    with FakeOpenAI(latency_s=run.latency_s) as server:
-        server.requests = tally
-        argv = argv_for(run, server.base_url)
-        print(f"\n== latency {label(run.latency_s)} s, k {run.k}, {run.agent}: "
-              f"{' '.join(argv)}", flush=True)
+    server = FakeOpenAI(latency_s=run.latency_s) if run.answers == "fake" else None
+    with server or contextlib.nullcontext():
+        if server is not None:
+            server.requests = tally
+        argv = argv_for(run, server.base_url if server is not None else "")
+        print(f"\n== latency {label(run.latency_s)} s, k {run.k}, {run.agent}, "
+              f"{run.answers} answers: {' '.join(argv)}", flush=True)
         before = _mtime(run.run_dir / "run.json")
         rc = subprocess.call(argv, env=env, cwd=ROOT)
-        max_in_flight = server.max_in_flight
+        max_in_flight = server.max_in_flight if server is not None else 0
     run.run_dir.mkdir(parents=True, exist_ok=True)
     # counters of a run.json this invocation wrote (an eval that died wrote none)
     written = _mtime(run.run_dir / "run.json") not in (None, before)
     counters = (read_json(run.run_dir / "run.json").get("service_counters") or {}
                 if written else {})
     path = run.run_dir / RECORD
-    record = read_json(path) or {"latency_s": run.latency_s, "k": run.k, "invocations": []}
+    record = read_json(path) or {"latency_s": run.latency_s, "k": run.k,
+                                 "answers": run.answers, "invocations": []}
     record["invocations"].append({"requests": dict(sorted(tally.by_path.items())),
                                   "max_in_flight": max_in_flight, "eval_exit": rc,
                                   "service_counters": counters})
@@ -364,7 +394,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--k0", action="store_true", help="also a k = 0 run per latency")
     parser.add_argument("--realtime-hz", type=float, default=0.0,
                         help="real time at this rate (e.g. 2) instead of lockstep")
-    parser.add_argument("--slots", type=int, default=8, help="openai.max_concurrency")
+    parser.add_argument("--answers", default="fake", choices=ANSWERS,
+                        help="fake: the fake OpenAI server's (HTTP, one fixed caption, "
+                        "keyword priors); offline: the offline backend's own answers, each "
+                        "LATENCY after its call (vlm_gateway.delay), no server")
+    parser.add_argument("--slots", type=int, default=8,
+                        help="openai.max_concurrency (offline answers: delay.slots)")
     parser.add_argument("--procedures", help="only these to the server (comma-separated, "
                         "e.g. prior,frame_score); default: every procedure")
     parser.add_argument("--no-cache", action="store_true",
@@ -387,7 +422,7 @@ def main(argv: list[str] | None = None) -> int:
         runs = build_runs(parse_latencies(args.latencies), args.agents.split(","),
                           out=args.out, period_s=args.step_period_s, k=args.k, k0=args.k0,
                           slots=args.slots, cache=not args.no_cache,
-                          realtime_hz=args.realtime_hz,
+                          realtime_hz=args.realtime_hz, answers=args.answers,
                           procedures=args.procedures.split(",") if args.procedures else None)
     except ValueError as exc:
         parser.error(str(exc))
@@ -400,8 +435,9 @@ def main(argv: list[str] | None = None) -> int:
     if args.dry_run:
         env_text = " ".join(f"{k}={v}" for k, v in FRAME_ENV.items())
         for run in runs:
-            print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} "
-                  f"(server: FakeOpenAI(latency_s={run.latency_s}) at {URL_PLACEHOLDER})")
+            where = (f"server: FakeOpenAI(latency_s={run.latency_s}) at {URL_PLACEHOLDER}"
+                     if run.answers == "fake" else "offline answers, no server")
+            print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} ({where})")
             print(env_text, " ".join(argv_for(run, URL_PLACEHOLDER)))
         return 0
     rcs = []

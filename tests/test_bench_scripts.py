@@ -94,6 +94,37 @@ def test_bench_latency_runs_one_eval_per_latency_k_and_agent_with_loadable_setti
     check_run(parse_run(bench.run_spec_text(only, url), "realistic"), dict(os.environ))
 
 
+def test_bench_latency_with_offline_answers_delays_the_gateway_and_starts_no_server(
+        bench, tmp_path):
+    runs = bench.build_runs([0.0, 2.0], ["hsg", "greedy-semantic"], out=tmp_path,
+                            period_s=0.5, slots=8, answers="offline")
+    assert [(r.latency_s, r.k, r.agent) for r in runs] == [
+        (0.0, 0, "hsg"), (0.0, 0, "greedy-semantic"), (2.0, 4, "hsg"), (2.0, 4, "greedy-semantic")]
+    for run in runs:
+        text = bench.run_spec_text(run, "")
+        assert "openai" not in text              # neither backend nor URL: nothing over HTTP
+        spec = parse_run(text, "realistic")
+        env = {**os.environ, **bench.FRAME_ENV}
+        check_run(spec, env)
+        env.update(spec.env())
+        gateway = load_config(GatewayConfig, "vlm_gateway", environ=env)
+        assert gateway.backend == "offline"
+        assert ("vlm_gateway.delay.slots", "8") in run.settings or run.latency_s == 0
+        assert gateway.delay.latency_s == run.latency_s and gateway.answer_latency_steps == run.k
+        assert load_config(PlannerConfig, "planner", environ=env).answer_latency_steps == run.k
+    with pytest.raises(ValueError, match="--answers"):
+        bench.build_runs([0.0], ["hsg"], out=tmp_path, period_s=0.5, answers="real")
+    with pytest.raises(ValueError, match="--procedures"):
+        bench.build_runs([0.0], ["hsg"], out=tmp_path, period_s=0.5, answers="offline",
+                         procedures=["prior"])
+    out = subprocess.run(
+        [sys.executable, str(ROOT / "benchmarks" / "bench_latency.py"), "--dry-run",
+         "--answers", "offline", "--latencies", "2", "--agents", "hsg",
+         "--out", str(tmp_path / "o")], capture_output=True, text=True, check=True,
+        timeout=120).stdout
+    assert "offline answers, no server" in out and "delay.latency_s=2" in out
+
+
 def test_bench_latency_refuses_bad_arguments_naming_them(bench, tmp_path):
     for text in ("0,x", "-1", "0,0"):
         with pytest.raises(ValueError, match="--latencies"):

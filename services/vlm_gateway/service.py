@@ -12,8 +12,9 @@ Never blocking the caller:
 - ``backend`` is the default: a procedure it does not offer goes to ``offline`` (an
   explicit route that names a backend without the procedure is an error at start);
 - each backend has a fixed number of slots (offline and minilm: 1, openai: its
-  ``max_concurrency``); at most ``max_queue`` requests wait for slots in all, and one more
-  is refused at once with ``overloaded``;
+  ``max_concurrency``; offline and minilm at a model's speed, ``delay.latency_s`` > 0:
+  ``delay.slots``, :mod:`.backends.delayed`); at most ``max_queue`` requests wait for
+  slots in all, and one more is refused at once with ``overloaded``;
 - failures are typed (``timeout``, ``overloaded``, ``backend_unavailable``,
   ``invalid_answer``, ``bad_request``) so that callers fall back.
 
@@ -73,6 +74,7 @@ from hsgnav.runtime.config import ServiceConfig
 from hsgnav.runtime.node import Node, ServiceFault
 from hsgnav.runtime.service import Service, service_main
 from services.vlm_gateway.backends.base import PROCEDURES, Backend
+from services.vlm_gateway.backends.delayed import Delayed, DelaySettings
 from services.vlm_gateway.backends.minilm import MiniLMBackend, MiniLMSettings
 from services.vlm_gateway.backends.offline import OfflineBackend
 from services.vlm_gateway.backends.openai import OpenAIBackend, OpenAISettings
@@ -94,6 +96,7 @@ class GatewayConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     routes: dict[str, str] = {}              # procedure -> backend, overriding ``backend``
     openai: OpenAISettings = msgspec.field(default_factory=OpenAISettings)
     minilm: MiniLMSettings = msgspec.field(default_factory=MiniLMSettings)
+    delay: DelaySettings = msgspec.field(default_factory=DelaySettings)  # offline, minilm
     cache_path: str = "runs/cache/vlm_gateway.sqlite"   # "" keeps the cache in memory
     cache_enabled: bool = True               # false: no answer is stored or read
     deduplicate: bool = True                 # identical requests in flight share one call
@@ -125,16 +128,21 @@ class GatewayConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
 
 
 def make_backend(name: str, config: GatewayConfig) -> Backend:
-    if name == "offline":
-        return OfflineBackend()
     if name == "openai":
         return OpenAIBackend(config.openai)
-    if name == "minilm":
-        return MiniLMBackend(config.minilm)
-    raise ValueError(f"backend: unknown '{name}'")
+    if name == "offline":
+        local: Backend = OfflineBackend()
+    elif name == "minilm":
+        local = MiniLMBackend(config.minilm)
+    else:
+        raise ValueError(f"backend: unknown '{name}'")
+    # a model's speed with the local answers (latency measurements, backends/delayed.py)
+    return Delayed(local, config.delay.latency_s) if config.delay.latency_s > 0 else local
 
 
 def _slots(backend: Backend, config: GatewayConfig) -> int:
+    if isinstance(backend, Delayed):
+        return config.delay.slots
     return config.openai.max_concurrency if backend.name == "openai" else 1
 
 
