@@ -215,11 +215,33 @@ async def _report_gateway(node, pipeline, episode: Episode, seen: GatewayErrorsS
                     episode.episode_id, news)
 
 
-def _trouble(pipeline, watchdog) -> str | None:
-    """'sim exited (1)', 'mapper stuck: no heartbeat for 5.2 s (last seq 40)' or None."""
+@dataclasses.dataclass(frozen=True)
+class Trouble:
+    """Why a pipeline cannot go on: 'sim exited (1)', 'mapper stuck: no heartbeat for 5.2 s
+    (last seq 40)'; ``silent``: a service's beats stopped (which CPU starvation causes too)."""
+
+    text: str
+    silent: bool = False
+
+    def __str__(self) -> str:
+        return self.text
+
+
+def _dead(pipeline) -> Trouble | None:
+    dead = pipeline.dead()
+    return Trouble(dead) if dead else None
+
+
+def _trouble(pipeline, watchdog) -> Trouble | None:
+    """A process that exited, else the services stuck now, else None."""
+    dead = _dead(pipeline)
+    if dead is not None:
+        return dead
     stuck = watchdog.stuck()
-    return pipeline.dead() or ", ".join(f"{s} stuck: {why}" for s, why in stuck.items()) \
-        or None
+    if not stuck:
+        return None
+    return Trouble(", ".join(f"{s} stuck: {why}" for s, why in stuck.items()),
+                   silent=any(why.silent for why in stuck.values()))
 
 
 async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode], *,
@@ -253,7 +275,7 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
         death = None
         try:
             up = asyncio.ensure_future(wait_for_services(node, pipeline.spec.services, wait_s))
-            while not up.done() and not (death := pipeline.dead()):
+            while not up.done() and not (death := _dead(pipeline)):
                 await asyncio.wait({up}, timeout=1.0)
             if death:            # a process died while the pipeline was coming up
                 up.cancel()
@@ -279,7 +301,7 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
                     if death and not task.done():
                         task.cancel()
                         why = interrupted.setdefault(episode.episode_id, [])
-                        why.append(death)
+                        why.append(str(death))
                         if len(why) > RERUNS:
                             result = EpisodeResult(episode, None,
                                                    f"{death} ({RERUNS} reruns already)", 0.0)
@@ -309,7 +331,7 @@ async def supervise(pipeline: Pipeline | RunningServices, episodes: list[Episode
             if in_a_row > MAX_RESTARTS:
                 hint = (f"; a service starved of CPU on a loaded machine looks stuck too: "
                         f"HSGNAV_RUNNER__HEARTBEAT_STALE_S (now {config.heartbeat_stale_s:g} "
-                        f"s) waits longer" if "no heartbeat" in str(death) else "")
+                        f"s) waits longer" if death is not None and death.silent else "")
                 raise RuntimeError(f"run {pipeline.spec.name} worker {pipeline.worker}: "
                                    f"{death}, {MAX_RESTARTS} restarts in a row already "
                                    f"(logs in {pipeline.where}){hint}")

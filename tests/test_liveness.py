@@ -47,9 +47,10 @@ def test_the_watchdog_names_silence_and_a_blocked_loop_and_nothing_else():
                                                loop_lag_ms=90_000.0))
     stuck = dog.stuck(t0 + 6.0)
     assert set(stuck) == {"mapper", "planner"}
-    assert "event loop blocked for 90 s" in stuck["mapper"]
-    assert "no heartbeat in 6.0 s" in stuck["planner"]
-    assert "no heartbeat for 5.5 s (last seq 3)" in dog.stuck(t0 + 7.5)["sim"]
+    assert stuck["mapper"].why == "event loop blocked for 90 s" and not stuck["mapper"].silent
+    assert stuck["planner"].why == "no heartbeat in 6.0 s" and stuck["planner"].silent
+    late = dog.stuck(t0 + 7.5)["sim"]
+    assert str(late) == "no heartbeat for 5.5 s (last seq 3)" and late.silent
 
 
 def test_a_service_restarted_behind_the_runners_back_is_named():
@@ -68,8 +69,9 @@ def test_a_service_restarted_behind_the_runners_back_is_named():
     dog.note(beat("planner", 9, 0), t0 + 3.0)       # a new pid
     dog.note(beat("mapper", 1, 0), t0 + 3.0)        # the same pid, seq from 0
     stuck = dog.stuck(t0 + 3.5)
-    assert stuck["planner"] == "restarted (pid 7 seq 5, then pid 9 seq 0)"
-    assert stuck["mapper"].startswith("restarted (pid 1 seq 8")
+    assert stuck["planner"].why == "restarted (pid 7 seq 5, then pid 9 seq 0)"
+    assert stuck["mapper"].why.startswith("restarted (pid 1 seq 8")
+    assert not stuck["planner"].silent
 
 
 def test_a_sigstopped_service_is_named_within_seconds_and_again_alive_after_sigcont(
@@ -91,7 +93,7 @@ def test_a_sigstopped_service_is_named_within_seconds_and_again_alive_after_sigc
             while not dog.stuck():
                 await asyncio.sleep(0.2)
                 assert time.monotonic() - stopped < 8.0, "not noticed within 8 s"
-            assert "no heartbeat for" in dog.stuck()["sim"]
+            assert "no heartbeat for" in dog.stuck()["sim"].why
             os.kill(first.pid, signal.SIGCONT)
             await asyncio.sleep(2.0)
             assert dog.stuck() == {}
@@ -175,3 +177,34 @@ def test_a_bare_info_finds_the_running_launch_and_says_when_nothing_answers(tmp_
     out = subprocess.run(info, env={**env, "HSGNAV_RUNNER__HEARTBEAT_STALE_S": "30"},
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 1 and "no service of robot 'robot0' answered" in out.stderr
+
+
+def test_a_pipelines_trouble_says_whether_a_service_fell_silent():
+    """The runner's hint about CPU starvation (HSGNAV_RUNNER__HEARTBEAT_STALE_S) follows
+    the watchdog's typed reason, not the words of its text."""
+    from hsgnav.runtime.heartbeat import Stuck
+    from hsgnav.supervise import Trouble, _trouble
+
+    class Pipeline:
+        def __init__(self, dead=None):
+            self._dead = dead
+
+        def dead(self):
+            return self._dead
+
+    class Dog:
+        def __init__(self, stuck):
+            self._stuck = stuck
+
+        def stuck(self):
+            return self._stuck
+
+    assert _trouble(Pipeline(), Dog({})) is None
+    silent = _trouble(Pipeline(), Dog({"sim": Stuck("no heartbeat for 5.2 s", silent=True),
+                                       "mapper": Stuck("event loop blocked for 130 s")}))
+    assert silent == Trouble("sim stuck: no heartbeat for 5.2 s, mapper stuck: event loop "
+                             "blocked for 130 s", silent=True)
+    blocked = _trouble(Pipeline(), Dog({"mapper": Stuck("event loop blocked for 130 s")}))
+    assert not blocked.silent and str(blocked) == "mapper stuck: event loop blocked for 130 s"
+    dead = _trouble(Pipeline("sim exited (1)"), Dog({"sim": Stuck("x", silent=True)}))
+    assert dead == Trouble("sim exited (1)")

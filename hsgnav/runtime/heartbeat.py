@@ -20,6 +20,7 @@ import logging
 import threading
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 from hsgnav.contracts import encode
 from hsgnav.contracts.messages import Heartbeat
@@ -30,6 +31,18 @@ log = logging.getLogger(__name__)
 PERIOD_S = 1.0
 STALE_S = 5.0          # no beat for this long: stuck (the runner's default)
 LOOP_STUCK_S = 120.0   # an event loop that has not run for this long: stuck
+
+
+@dataclass(frozen=True)
+class Stuck:
+    """Why a service is stuck; ``silent``: its beats stopped (dead, SIGSTOPped, or starved
+    of CPU on a loaded machine), not a blocked loop or a restart."""
+
+    why: str
+    silent: bool = False
+
+    def __str__(self) -> str:
+        return self.why
 
 
 class Beater:
@@ -119,23 +132,25 @@ class Watchdog:
         while any(s not in self.last for s in self.services) and time.monotonic() < deadline:
             await asyncio.sleep(0.05)
 
-    def stuck(self, now: float | None = None) -> dict[str, str]:
+    def stuck(self, now: float | None = None) -> dict[str, Stuck]:
         """``{service: why}`` for each service that is stuck now."""
         now = time.monotonic() if now is None else now
-        out = dict(self.restarted)
+        out = {service: Stuck(why) for service, why in self.restarted.items()}
         for service in self.services:
             if service in out:
                 continue
             seen = self.last.get(service)
             if seen is None:
                 if now - self.started > self.stale_s:
-                    out[service] = f"no heartbeat in {now - self.started:.1f} s"
+                    out[service] = Stuck(f"no heartbeat in {now - self.started:.1f} s",
+                                         silent=True)
                 continue
             at, beat = seen
             if now - at > self.stale_s:
-                out[service] = f"no heartbeat for {now - at:.1f} s (last seq {beat.seq})"
+                out[service] = Stuck(f"no heartbeat for {now - at:.1f} s (last seq "
+                                     f"{beat.seq})", silent=True)
             elif beat.loop_lag_ms > self.loop_stuck_s * 1e3:
-                out[service] = f"event loop blocked for {beat.loop_lag_ms / 1e3:.0f} s"
+                out[service] = Stuck(f"event loop blocked for {beat.loop_lag_ms / 1e3:.0f} s")
         return out
 
     def close(self) -> None:
