@@ -49,6 +49,13 @@ description and 0.1 otherwise), so with it a late answer costs nothing because n
 helps; with offline answers the runs show what arrival time alone costs an agent whose
 answers matter, and L = 0 with k = 0 is the offline agent itself.
 
+``--answers hang`` / ``refuse`` with ``--k K``: one lockstep run per agent against a server
+that never answers (its latency 10⁶ s: each answer times out at its deadline, then the
+circuit breaker opens) or that refuses every request at once (400), into
+``OUT/hang_kK/`` and ``OUT/refuse_kK/``. The issue-24 target: with k > 0 a hang costs no
+success beyond what the missing answers cost, i.e. the two runs' episodes end alike; only
+the wall time differs.
+
 ``--dry-run`` prints each run's command and environment and runs nothing. Episodes default
 to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, made when
 missing), its first ``--limit`` episodes.
@@ -86,7 +93,9 @@ DEV_SET = ROOT / "runs" / "bench-dev"
 FRAME_ENV = {"HSGNAV_SIM__WIDTH_PX": "320", "HSGNAV_SIM__HEIGHT_PX": "240"}
 RECORD = "bench_latency.json"                  # per run folder: one entry per invocation
 URL_PLACEHOLDER = "http://127.0.0.1:PORT/v1"     # the server's port is known once it runs
-ANSWERS = ("fake", "offline")                    # --answers: whose answers, see main's help
+ANSWERS = ("fake", "offline", "hang", "refuse")  # --answers: whose answers, see main's help
+FAILING = ("hang", "refuse")                     # servers whose every answer is missing
+HANG_S = 1e6                                     # --answers hang: the server's latency
 HEADER = ("latency s", "k", "agent", "episodes", "SR %", "SPL", "wall/ep median s",
           "wall/ep p90 s", "planner waits", "hsg waits", "idle steps/ep", "deduplicated",
           "gateway errors", "HTTP requests")
@@ -103,7 +112,8 @@ class LatencyRun:
     out_dir: Path                   # OUT/L{L}_k{k} (real time: OUT/L{L}_rt{Hz}), its --out
     settings: tuple[tuple[str, str], ...]
     realtime_hz: float = 0.0
-    answers: str = "fake"           # "fake": the fake OpenAI server; "offline": delayed
+    answers: str = "fake"           # "fake": the fake OpenAI server; "offline": delayed;
+    #                                 "hang" / "refuse": a server that never answers / refuses
 
     @property
     def run_dir(self) -> Path:
@@ -178,7 +188,10 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
     ``realtime_hz`` > 0: real time at that rate instead of lockstep (k does not apply: an
     answer is used when it arrives), one run per latency and agent. ``answers``
     "offline": no server, the offline backend's own answers at the latency
-    (``vlm_gateway.delay``, ``slots`` at once; ``procedures`` does not apply)."""
+    (``vlm_gateway.delay``, ``slots`` at once; ``procedures`` does not apply); "hang" and
+    "refuse" (:data:`FAILING`): one lockstep run per agent at ``k`` (needed), the latencies
+    unused, against a server that never answers or refuses every request (400) at once,
+    into ``OUT/{answers}_k{k}``."""
     unknown = [a for a in agents if a not in AGENTS]
     if unknown:
         raise ValueError(f"--agents: unknown {', '.join(unknown)} (known: {', '.join(AGENTS)})")
@@ -186,6 +199,11 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
         raise ValueError(f"--slots: must be >= 1, got {slots}")
     if answers not in ANSWERS:
         raise ValueError(f"--answers: must be one of {', '.join(ANSWERS)}, got '{answers}'")
+    if answers in FAILING:
+        if k is None or k < 1 or realtime_hz > 0:
+            raise ValueError(f"--answers {answers}: needs --k K >= 1, in lockstep (what a "
+                             "missing answer costs at a deterministic step)")
+        latencies, k0 = [0.0], False
     if answers == "offline" and procedures is not None:
         raise ValueError("--procedures: only with --answers fake (offline answers every "
                          "procedure itself)")
@@ -203,6 +221,8 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
         for steps in ks:
             folder = f"L{label(latency)}_" + (f"rt{realtime_hz:g}" if realtime_hz > 0
                                                else f"k{steps}")
+            if answers in FAILING:
+                folder = f"{answers}_k{steps}"
             out_dir = out / folder
             for agent in agents:
                 services = AGENTS[agent].services
@@ -217,7 +237,7 @@ def build_runs(latencies: list[float], agents: list[str], *, out: Path, period_s
                     keys.append(("vlm_gateway.backend", "openai"))
                 else:
                     keys += [(f"vlm_gateway.routes.{p}", "openai") for p in procedures]
-                if answers == "fake":
+                if answers != "offline":
                     keys.append(("vlm_gateway.openai.max_concurrency", str(slots)))
                 keys.append(("vlm_gateway.cache_path",
                              _relative(out_dir / agent / "vlm_cache.sqlite")))
@@ -237,7 +257,7 @@ def run_spec_text(run: LatencyRun, base_url: str) -> str:
     """The ``--run`` of ``hsgnav eval``: ``AGENT=AGENT:KEY=VALUE,...`` with the server's
     URL."""
     keys = [*run.settings]
-    if run.answers == "fake":
+    if run.answers != "offline":
         keys.append(("vlm_gateway.openai.base_url", base_url))
     return f"{run.agent}={run.agent}:" + ",".join(f"{k}={v}" for k, v in keys)
 
@@ -329,7 +349,8 @@ def summary_row(run: LatencyRun, lines: list[dict], record: dict) -> tuple:
         wall50, wall90 = (f"{v:.1f}" for v in np.percentile(walls, [50, 90]))
     else:
         sr = spl = wall50 = wall90 = "-"
-    return (label(run.latency_s), f"rt {run.realtime_hz:g} Hz" if run.realtime_hz else str(run.k),
+    return (run.answers if run.answers in FAILING else label(run.latency_s),
+            f"rt {run.realtime_hz:g} Hz" if run.realtime_hz else str(run.k),
             run.agent,
             f"{len(done)}" + (f" (+{failed} failed)" if failed else ""), sr, spl, wall50,
             wall90, _counts(waits) if done else "-",
@@ -352,7 +373,12 @@ def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
     from tests.fake_openai import FakeOpenAI
 
     tally = RequestTally()
-    server = FakeOpenAI(latency_s=run.latency_s) if run.answers == "fake" else None
+    from tests.fake_openai import Fault
+
+    server = {"fake": lambda: FakeOpenAI(latency_s=run.latency_s),
+              "hang": lambda: FakeOpenAI(latency_s=HANG_S),
+              "refuse": lambda: FakeOpenAI(otherwise=Fault.status(400)),
+              }.get(run.answers, lambda: None)()
     with server or contextlib.nullcontext():
         if server is not None:
             server.requests = tally
@@ -397,7 +423,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--answers", default="fake", choices=ANSWERS,
                         help="fake: the fake OpenAI server's (HTTP, one fixed caption, "
                         "keyword priors); offline: the offline backend's own answers, each "
-                        "LATENCY after its call (vlm_gateway.delay), no server")
+                        "LATENCY after its call (vlm_gateway.delay), no server; hang / "
+                        "refuse: a server that never answers / refuses every request (with "
+                        "--k, one run per agent: a hang should cost no more than refusals)")
     parser.add_argument("--slots", type=int, default=8,
                         help="openai.max_concurrency (offline answers: delay.slots)")
     parser.add_argument("--procedures", help="only these to the server (comma-separated, "
@@ -435,8 +463,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.dry_run:
         env_text = " ".join(f"{k}={v}" for k, v in FRAME_ENV.items())
         for run in runs:
-            where = (f"server: FakeOpenAI(latency_s={run.latency_s}) at {URL_PLACEHOLDER}"
-                     if run.answers == "fake" else "offline answers, no server")
+            where = {"fake": f"server: FakeOpenAI(latency_s={run.latency_s}) at "
+                             f"{URL_PLACEHOLDER}",
+                     "hang": f"server: FakeOpenAI(latency_s={HANG_S:g}), never answers",
+                     "refuse": "server: FakeOpenAI(otherwise=Fault.status(400))",
+                     }.get(run.answers, "offline answers, no server")
             print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} ({where})")
             print(env_text, " ".join(argv_for(run, URL_PLACEHOLDER)))
         return 0

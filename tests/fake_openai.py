@@ -7,7 +7,9 @@ daemon thread, one handler thread per connection. It records every request in
 requests it was answering at once.
 
 Behaviour is scripted: ``srv.script(*faults)`` queues :class:`Fault` s, consumed one per
-request in arrival order; with the script empty a default handler answers sensibly:
+request in arrival order; with the script empty, ``otherwise`` (a :class:`Fault` given to the
+constructor: every other request, e.g. a server that refuses all) or a default handler that
+answers sensibly:
 
 - chat whose ``response_format`` schema (or, without one, whose prompt) asks for prior
   scores: one score per candidate, the candidates read from the first line that is a JSON
@@ -260,9 +262,11 @@ class _Handler(BaseHTTPRequestHandler):
 class FakeOpenAI:
     """The fake server; see the module doc. Use as a context manager."""
 
-    def __init__(self, *, latency_s: float = 0.0, caption: str = DEFAULT_CAPTION) -> None:
+    def __init__(self, *, latency_s: float = 0.0, caption: str = DEFAULT_CAPTION,
+                 otherwise: Fault | None = None) -> None:
         self.latency_s = latency_s
         self.caption = caption
+        self.otherwise = otherwise
         self.requests: list[RecordedRequest] = []
         self.in_flight = 0
         self.max_in_flight = 0
@@ -330,7 +334,7 @@ class FakeOpenAI:
         except (json.JSONDecodeError, UnicodeDecodeError):
             body = None
         with self._lock:
-            fault = self._script.popleft() if self._script else None
+            fault = self._script.popleft() if self._script else self.otherwise
             self.requests.append(RecordedRequest(
                 method=handler.command, path=handler.path,
                 headers={k.lower(): v for k, v in handler.headers.items()},

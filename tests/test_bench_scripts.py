@@ -125,6 +125,36 @@ def test_bench_latency_with_offline_answers_delays_the_gateway_and_starts_no_ser
     assert "offline answers, no server" in out and "delay.latency_s=2" in out
 
 
+def test_bench_latency_hang_and_refuse_runs_one_lockstep_run_per_agent_at_k(bench, tmp_path):
+    for answers in ("hang", "refuse"):
+        runs = bench.build_runs([0.0, 2.0], ["hsg", "greedy-semantic"], out=tmp_path,
+                                period_s=0.5, k=4, k0=True, answers=answers)
+        assert [(r.k, r.agent, r.run_dir.parent.name) for r in runs] == [
+            (4, "hsg", f"{answers}_k4"), (4, "greedy-semantic", f"{answers}_k4")]
+        url = "http://127.0.0.1:8123/v1"
+        spec = parse_run(bench.run_spec_text(runs[0], url), "realistic")
+        env = {**os.environ, **bench.FRAME_ENV}
+        check_run(spec, env)
+        env.update(spec.env())
+        gateway = load_config(GatewayConfig, "vlm_gateway", environ=env)
+        assert gateway.backend == "openai" and gateway.openai.base_url == url
+        planner = load_config(PlannerConfig, "planner", environ=env)
+        assert planner.answer_latency_steps == 4
+        assert planner.prior_wait_s == PlannerConfig().prior_wait_s    # the default deadline
+        for bad in ({"k": None}, {"k": 0}, {"k": 4, "realtime_hz": 2.0}):
+            with pytest.raises(ValueError, match=f"--answers {answers}"):
+                bench.build_runs([0.0], ["hsg"], out=tmp_path, period_s=0.5, answers=answers,
+                                 **bad)
+    import httpx
+
+    from tests.fake_openai import FakeOpenAI, Fault
+    with FakeOpenAI(otherwise=Fault.status(400)) as server:
+        server.script(Fault.status(503))
+        codes = [httpx.post(server.base_url + "/chat/completions", json={}).status_code
+                 for _ in range(3)]
+    assert codes == [503, 400, 400]          # the script first, then every request refused
+
+
 def test_bench_latency_refuses_bad_arguments_naming_them(bench, tmp_path):
     for text in ("0,x", "-1", "0,0"):
         with pytest.raises(ValueError, match="--latencies"):
