@@ -163,7 +163,8 @@ def _relative(path: Path) -> str:
 
 def deadline_keys(latency_s: float, services: tuple[str, ...]) -> list[tuple[str, str]]:
     """Deadlines long enough for a server of ``latency_s`` with a queue: max(the default,
-    4 L + 5 s) for the planner's priors and frame scores and hsg's captions, so that an
+    4 L + 5 s) for the planner's priors and frame scores and hsg's captions (and the
+    planner's wait for hsg's graph 10 s longer than those, at least its default), so that an
     answer fails only when the server does, not because it is slow (a failed answer is not
     cached, a cached one never fails: results would depend on the episodes run before)."""
     from services.hsg.service import HsgConfig
@@ -174,7 +175,10 @@ def deadline_keys(latency_s: float, services: tuple[str, ...]) -> list[tuple[str
     keys = [(f"planner.{k}", f"{max(getattr(planner, k), need):g}")
             for k in ("prior_wait_s", "frame_score_wait_s")]
     if "hsg" in services:
-        keys.append(("hsg.gateway_deadline_s", f"{max(hsg.gateway_deadline_s, need):g}"))
+        hsg_deadline = max(hsg.gateway_deadline_s, need)
+        keys += [("hsg.gateway_deadline_s", f"{hsg_deadline:g}"),
+                 # the planner waits for a graph that hsg may hold for answers that long
+                 ("planner.graph_wait_s", f"{max(planner.graph_wait_s, hsg_deadline + 10):g}")]
     return keys
 
 

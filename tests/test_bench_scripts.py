@@ -76,6 +76,8 @@ def test_bench_latency_runs_one_eval_per_latency_k_and_agent_with_loadable_setti
         planner = load_config(PlannerConfig, "planner", environ=env)
         assert planner.answer_latency_steps == run.k
         assert planner.prior_wait_s == max(5.0, 4 * run.latency_s + 5)
+        hsg_deadline = max(20.0, 4 * run.latency_s + 5)      # hsg's caption deadline
+        assert planner.graph_wait_s == max(PlannerConfig().graph_wait_s, hsg_deadline + 10)
         argv = bench.eval_argv(run, url, episodes=tmp_path / "e.json.gz", scenes=tmp_path,
                                detector="realistic", limit=40, max_steps=500, workers=1)
         assert argv[argv.index("--out") + 1] == str(run.out_dir) and "--resume" in argv

@@ -62,3 +62,13 @@ def test_a_service_run_alone_with_an_unknown_key_says_so_in_one_line():
     assert out.returncode == 2
     lines = [x for x in out.stderr.splitlines() if x.strip()]
     assert len(lines) == 1 and "unknown field `widht_px`" in lines[0], out.stderr
+
+
+def test_the_planner_waits_for_a_graph_longer_than_hsg_may_hold_it():
+    """hsg holds a due step's graph for its own answers due then, each up to its gateway
+    deadline; a planner that gave up sooner went on without the graph, and lockstep results
+    depended on the machine's speed (session 25: 807 late graphs with a 5 s model)."""
+    from services.hsg.service import HsgConfig
+    from services.planner.config import PlannerConfig
+
+    assert PlannerConfig().graph_wait_s > HsgConfig().gateway_deadline_s + 5

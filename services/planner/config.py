@@ -27,7 +27,11 @@ class PlannerConfig(ServiceConfig, kw_only=True, forbid_unknown_fields=True):
     agent: str = "oracle"              # a name of services/planner/registry.py
     rpc_timeout_s: float = 10.0
     graph_every: int = 10              # the hsg service's update_every
-    graph_wait_s: float = 5.0          # bounded waits of the graph agents (service.py)
+    # the graph agents' wait for a due step's graph (service.py); hsg may hold that graph
+    # for its own answers due at the step, each up to hsg.gateway_deadline_s (20 s): a
+    # shorter wait goes on without the graph, and lockstep then depends on the machine's
+    # speed (session 25: 807 late graphs at a 5 s model, a hang changed episodes)
+    graph_wait_s: float = 30.0
     prior_wait_s: float = 5.0
     frame_score_wait_s: float = 5.0    # vlfm: the gateway's score of each frame
     seed: int = 0
