@@ -61,7 +61,8 @@ to the benchmark's dev set (``hsgnav bench make --dev --out runs/bench-dev``, ma
 missing), its first ``--limit`` episodes.
 
     python benchmarks/bench_latency.py [--latencies 0,0.5,2,5] [--agents hsg,greedy-semantic]
-        [--step-period-s 0.5] [--k K] [--k0] [--answers fake|offline] [--slots 8]
+        [--step-period-s 0.5] [--k K] [--k0] [--answers fake|offline|hang|refuse]
+        [--slots 8]
         [--limit 40] [--max-steps 500]
         [--out runs/latency] [--workers 1] [--detector realistic] [--dry-run]
 """
@@ -370,6 +371,14 @@ def table(runs: list[LatencyRun]) -> str:
     return markdown_table(HEADER, rows)
 
 
+def server_text(run: LatencyRun) -> str:
+    """The server :func:`measure` starts for ``run``, in words (``--dry-run``)."""
+    return {"fake": f"server: FakeOpenAI(latency_s={run.latency_s}) at {URL_PLACEHOLDER}",
+            "hang": f"server: FakeOpenAI(latency_s={HANG_S:g}), never answers",
+            "refuse": "server: FakeOpenAI(otherwise=Fault.status(400))",
+            }.get(run.answers, "offline answers, no server")
+
+
 def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
     """One run against a fresh fake server of its latency (``--answers offline``: none, the
     gateway delays its own answers); the eval's exit code. What the invocation saw is
@@ -382,7 +391,7 @@ def measure(run: LatencyRun, argv_for, env: dict[str, str]) -> int:
     server = {"fake": lambda: FakeOpenAI(latency_s=run.latency_s),
               "hang": lambda: FakeOpenAI(latency_s=HANG_S),
               "refuse": lambda: FakeOpenAI(otherwise=Fault.status(400)),
-              }.get(run.answers, lambda: None)()
+              }.get(run.answers, lambda: None)()   # as server_text(run) says
     with server or contextlib.nullcontext():
         if server is not None:
             server.requests = tally
@@ -467,12 +476,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.dry_run:
         env_text = " ".join(f"{k}={v}" for k, v in FRAME_ENV.items())
         for run in runs:
-            where = {"fake": f"server: FakeOpenAI(latency_s={run.latency_s}) at "
-                             f"{URL_PLACEHOLDER}",
-                     "hang": f"server: FakeOpenAI(latency_s={HANG_S:g}), never answers",
-                     "refuse": "server: FakeOpenAI(otherwise=Fault.status(400))",
-                     }.get(run.answers, "offline answers, no server")
-            print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} ({where})")
+            print(f"# latency {label(run.latency_s)} s, k {run.k}, {run.agent} "
+                  f"({server_text(run)})")
             print(env_text, " ".join(argv_for(run, URL_PLACEHOLDER)))
         return 0
     rcs = []
