@@ -17,8 +17,10 @@ as ``episode_commits``, that of each episode (each line of ``episodes.jsonl`` na
 a run resumed at other code says so), the package versions and CPU (``environment``)
 and every service's counters, summed over the run's pipelines, as ``service_counters``: what
 :mod:`hsgnav.eval_report` lists as irregular events, e.g. a bounded wait that ran out,
-says a result may depend on the machine's load),
-service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
+says a result may depend on the machine's load; a run's first invocation writes a
+provisional ``run.json``, ``"provisional": true`` without the counters and wall times, at
+its start, so that a run stopped midway can be archived with what it finished,
+benchmarks/archive_runs.py ``--partial``), service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
 (``OUT/report.md`` and its figures) over every run in ``OUT``.
 """
 
@@ -99,6 +101,9 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
     else:
         beyond.unlink(missing_ok=True)
     todo = [e for e in episodes if e.episode_id not in kept]
+    if not (run_dir / "run.json").is_file():   # replaced by _finish's (module docstring)
+        _write_run_json(run_dir, {**_run_record(spec, detector, workers, commit, settings,
+                                                max_steps, experiment), "provisional": True})
     with partial.open("w", encoding="utf-8") as fh:   # what is kept, then what comes
         for e in episodes:
             if e.episode_id in kept:
@@ -175,22 +180,17 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
     by_id = {r.episode.episode_id: r for r in results}
     results = [by_id[e.episode_id] for e in episodes if e.episode_id in by_id]
     summary = write_results(run_dir, spec.name, results)
-    (run_dir / "run.json").write_text(json.dumps(
-        {**spec.describe(), "detector": detector, "workers": workers,
-         "commit": commit, "environment": environment(),
-         "environment_settings": settings or {},
-         # the commit that ran each episode: more than one after a --resume at other code
-         "episode_commits": episode_commits(results),
-         "max_steps": max_steps, "wall_s": round(wall_s, 1),
-         # the experiment file as read and completed (hsgnav.experiment); None: options only
-         "experiment": experiment,
-         # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
-         # wall times add up across invocations
-         "episodes_wall_s": round(sum(r.wall_s for r in results), 1),
-         # this invocation's too; a service that died takes its counters with it
-         "service_counters": {k: dict(sorted(v.items()))
-                              for k, v in sorted((counters or {}).items())}},
-        indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    _write_run_json(run_dir, {
+        **_run_record(spec, detector, workers, commit, settings, max_steps, experiment),
+        # the commit that ran each episode: more than one after a --resume at other code
+        "episode_commits": episode_commits(results),
+        "wall_s": round(wall_s, 1),
+        # wall_s is this invocation's (a --resume runs only the rest); the episodes' own
+        # wall times add up across invocations
+        "episodes_wall_s": round(sum(r.wall_s for r in results), 1),
+        # this invocation's too; a service that died takes its counters with it
+        "service_counters": {k: dict(sorted(v.items()))
+                             for k, v in sorted((counters or {}).items())}})
     (run_dir / "episodes.partial.jsonl").unlink(missing_ok=True)
     if pictures:
         write_pictures(run_dir, drawn if drawn is not None else results, scenes_dir)
@@ -203,6 +203,22 @@ def _finish(spec: RunSpec, episodes: Sequence[Episode], results: list, *, run_di
               + ", ".join(f"{k} {n}" for k, n in irregular.items())
               + f" (counters in {run_dir / 'run.json'})", file=sys.stderr)
     return results
+
+
+def _run_record(spec: RunSpec, detector: str, workers: int, commit: str | None,
+                settings: dict[str, str] | None, max_steps: int,
+                experiment: dict | None) -> dict:
+    """What ``run.json`` says of a run before any episode: what decides its episodes."""
+    return {**spec.describe(), "detector": detector, "workers": workers,
+            "commit": commit, "environment": environment(),
+            "environment_settings": settings or {}, "max_steps": max_steps,
+            # the experiment file as read and completed (hsgnav.experiment); None: options
+            "experiment": experiment}
+
+
+def _write_run_json(run_dir: Path, record: dict) -> None:
+    (run_dir / "run.json").write_text(json.dumps(record, indent=1, sort_keys=True) + "\n",
+                                      encoding="utf-8")
 
 
 BEYOND = "episodes.beyond.jsonl"

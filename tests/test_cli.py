@@ -229,6 +229,34 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     assert json.loads((run_dir / "run.json").read_text())["service_counters"] == counters
 
 
+def test_a_run_stopped_in_its_first_invocation_can_be_archived_and_resumed(
+        tmp_path, two_rooms_scenes, monkeypatch):
+    """A run writes a provisional run.json at its start (session 26: lanes stopped before
+    their first run.json could not be archived, and were lost with the machine)."""
+    import hsgnav.evaluation as evaluation
+    from benchmarks.archive_runs import archive
+
+    def stopped(self):   # the machine goes away before the first episode ends
+        raise KeyboardInterrupt
+
+    args = ["eval", "--episodes", str(DATA / "two_rooms.episodes.json"), "--scenes",
+            str(two_rooms_scenes), "--run", "oracle", "--out", str(tmp_path / "out"),
+            "--no-progress", "--no-pictures", "--no-report"]
+    run_dir = tmp_path / "out" / "oracle"
+    with monkeypatch.context() as patch:
+        patch.setattr(evaluation.Pipeline, "start", stopped)
+        with pytest.raises(KeyboardInterrupt):
+            main(args)
+    meta = json.loads((run_dir / "run.json").read_text())
+    assert meta["provisional"] is True and meta["agent"] == "oracle"
+    assert "service_counters" not in meta and "wall_s" not in meta
+    assert meta["commit"] == evaluation.code_version()
+    assert archive([run_dir], tmp_path / "kept", partial=True)   # nothing finished yet
+    assert main([*args, "--resume"]) == 0
+    meta = json.loads((run_dir / "run.json").read_text())
+    assert "provisional" not in meta and meta["service_counters"].get("planner")
+
+
 def test_the_demo_describes_every_agent():
     """``hsgnav demo --agents`` offers each agent of the registry, with its line."""
     from hsgnav.cli import build_parser, demo_description

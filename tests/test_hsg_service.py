@@ -390,6 +390,47 @@ def test_with_an_answer_latency_nothing_waits_and_answers_land_k_steps_later(run
     run(main())
 
 
+class _CountingGateway(_SlowGateway):
+    """A :class:`_SlowGateway` that records the texts of every ``embed`` it answers."""
+
+    def __init__(self, delay_s: float) -> None:
+        super().__init__(delay_s)
+        self.embedded: list[str] = []
+
+    async def embed(self, request: m.EmbedRequest) -> m.EmbedReply:
+        self.embedded.extend(request.texts)
+        return await super().embed(request)
+
+
+def test_what_the_gateway_said_is_asked_again_in_the_next_episode(run, tmp_path):
+    """Session 26: object embeddings kept from an earlier episode landed at once in the
+    next, where a fresh service waited k steps for them, so an episode's graphs depended on
+    the episodes its pipeline ran before. The second episode asks for them again."""
+    async def main():
+        node = await open_node()
+        gateway = _CountingGateway(0.05)
+        gateway.serve(node)
+        hsg, _, graphs, pub = await start_hsg(node, tmp_path, update_every=2,
+                                              answer_latency_steps=2, describe=False)
+        try:
+            for step in range(3):
+                await pub.put(update("e1", step, OBJECTS if step == 0 else [],
+                                     full=step == 0))
+            await next_graph(graphs, step=2)
+            first = sorted(gateway.embedded)
+            assert first and len(first) == len(set(first))
+            await pub.put(update("e2", 0, OBJECTS, full=True))
+            await next_graph(graphs, step=0)
+            deadline = time.monotonic() + 5.0
+            while len(gateway.embedded) < 2 * len(first) and time.monotonic() < deadline:
+                await asyncio.sleep(0.05)
+            assert sorted(gateway.embedded[len(first):]) == first
+        finally:
+            await hsg.stop()
+            await node.close()
+    run(main())
+
+
 def test_an_episode_uid_that_is_not_a_plain_name_never_becomes_a_path(run, tmp_path):
     """issue 26: a crafted uid ("../x") is rejected and counted, nothing is written outside
     state_dir, and the running episode goes on."""

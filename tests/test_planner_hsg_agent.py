@@ -64,8 +64,7 @@ def setup(target: str, pose_x: float = 4.0, hsg: HsgSettings | None = None,
     reply = asyncio.run(OfflineBackend().prior(m.PriorRequest(
         target=target, candidates=[m.PriorCandidate(id=k, description=v)
                                    for k, v in missing.items()]), time.monotonic() + 10))
-    for s in reply:
-        agent.knowledge.priors[missing[s.id]] = s.score
+    agent.knowledge.land({s.id: (missing[s.id], s.score) for s in reply})
     return agent, state
 
 
@@ -81,6 +80,32 @@ def test_the_agent_heads_for_the_room_the_prior_favours():
     fbe.act(state)
     assert fbe.m.frontier_id == 1    # the nearest frontier, in the bedroom
     assert agent.summary()["choices"] == {kind: 1}
+
+
+def test_a_node_whose_new_description_is_not_scored_yet_keeps_its_last_prior():
+    """Issue 24: answers land k steps after the asking; a zone whose description has just
+    changed keeps the prior of its last one meanwhile (not FALLBACK_PRIOR), and is asked
+    again. The hsg agent decides as it would with the new priors in."""
+    from services.planner.belief import FALLBACK_PRIOR
+
+    agent, state = setup("armchair", pose_x=4.0)
+    knowledge = agent.knowledge
+    living = frontier(2, 6.0, 4.5)
+    value = knowledge.frontier_value(living)
+    assert value != FALLBACK_PRIOR
+    decision = agent.act(state)
+    choice, frontier_id = agent.chooser.choice, agent.m.frontier_id
+    # every description changed: none scored, each node's last prior stands in
+    knowledge.priors.clear()
+    assert knowledge.frontier_value(living) == value
+    assert set(knowledge.descriptions().values()) >= {
+        n.description for n in knowledge.view.graph.nodes if n.layer in ("region", "zone")}
+    again, _ = setup("armchair", pose_x=4.0)
+    again.knowledge.priors.clear()
+    assert again.act(state).reason == decision.reason
+    assert (again.chooser.choice, again.m.frontier_id) == (choice, frontier_id)
+    # a node never scored has the stated fallback
+    assert knowledge.prior("z-never", "a zone nobody described") is None
 
 
 def test_the_reference_rule_asks_the_gateway_for_an_unexplored_room():

@@ -33,6 +33,12 @@ Snapshots persist under ``state_dir/{episode_uid}/`` (the latest graph and the b
 ids, descriptions and embeddings), so a restarted hsg continues an episode with the same
 node ids and descriptions. It resumes only when the first update it sees of an episode is
 past step 0: episode uids repeat across runs of the sim, and a run always starts at 0.
+
+Nothing the gateway said outlives its episode: the object embeddings are asked for again
+in the next one (the gateway's cache answers them at once). Kept across episodes, they
+landed at once in one episode and k steps after the asking in another, so with k > 0 an
+episode's graphs depended on the houses its pipeline had run before it (session 26: two
+runs dealt to 4 and to 2 pipelines ended 12 of 40 episodes differently).
 """
 
 from __future__ import annotations
@@ -200,6 +206,8 @@ class HsgService(Service[HsgConfig]):
         for task in [self._embedding_task, self._republish_task]:
             if task is not None:
                 task.cancel()
+        if self._answers is not None:
+            self._answers.clear()
         if self._undrawn is not None:
             update, state = self._undrawn
             await self._draw(update, state, final=True)
@@ -251,6 +259,12 @@ class HsgService(Service[HsgConfig]):
             self._republish_task.cancel()
         if self._answers is not None:
             self._answers.clear()
+        # what the gateway said is the episode's (module docstring): asked again, its cache
+        # answers at once, and the episode does not depend on the episodes before it
+        if self._embedding_task is not None:
+            self._embedding_task.cancel()
+            self._embedding_task = None
+        self._text_vectors.clear()
         self.map = MapSnapshot(uid)
         self.builder = HsgBuilder(self.config.settings())
         self.latest = None

@@ -7,6 +7,11 @@ of greedy-semantic's rule, and the commitment to a choice.
   hsg's nodes of unexplored space ask). A frontier's value is the prior of the zone it
   lies in, else of the zone within ``nearby_m``, else of that zone's region; near no
   node, r_u's prior under the ``reference`` rule, else ``FALLBACK_PRIOR``.
+  A node whose description has changed and whose new prior has not landed yet (answers
+  come k steps after the asking, issue 24) keeps the prior its last description had
+  (:meth:`GraphKnowledge.prior`): the same place, seen less; ``FALLBACK_PRIOR`` only for a
+  node never scored. With k = 0 every prior is in before the decision and this never
+  applies.
 - :class:`Commitment`: a chooser decides which node (or frontiers) to go to at most every
   ``redecide_every`` steps (sooner when it calls :meth:`Commitment.expire` on an event),
   keeps that choice while its frontiers last, and walks them in
@@ -47,6 +52,11 @@ def beyond(description: str) -> str:
     return BEYOND.format(description)
 
 
+def beyond_id(region_id: str) -> str:
+    """The id that :func:`beyond`'s question of region ``region_id`` goes by."""
+    return f"{region_id}:beyond"
+
+
 class GraphChoiceSettings(msgspec.Struct, frozen=True, kw_only=True,
                           forbid_unknown_fields=True):
     """``planner.graph.*``: shared by hsg and greedy-semantic."""
@@ -75,9 +85,22 @@ class GraphKnowledge:
     def reset(self) -> None:
         self.view: GraphView | None = None
         self.priors: dict[str, float] = {}     # description -> the gateway's prior
+        self._last: dict[str, float] = {}      # node id -> the prior last landed for it
 
     def set_graph(self, view: GraphView) -> None:
         self.view = view
+
+    def land(self, scores: dict[str, tuple[str, float]]) -> None:
+        """The gateway's priors: ``{node id (or :func:`beyond_id`): (description, p)}``."""
+        for node_id, (description, p) in scores.items():
+            self.priors[description] = p
+            self._last[node_id] = p
+
+    def prior(self, node_id: str, description: str | None) -> float | None:
+        """The prior of ``description``, else (not landed yet) the one last landed for
+        ``node_id``'s earlier description; None when neither (module docstring)."""
+        value = None if description is None else self.priors.get(description)
+        return self._last.get(node_id) if value is None else value
 
     def descriptions(self) -> dict[str, str]:
         """Region and zone descriptions of the latest graph that have no prior yet (and,
@@ -90,7 +113,7 @@ class GraphKnowledge:
         if self.beyond:
             for n in self.view.layer("region"):
                 if beyond(n.description) not in self.priors:
-                    missing[f"{n.id}:beyond"] = beyond(n.description)
+                    missing[beyond_id(n.id)] = beyond(n.description)
         if self.s.unexplored_prior == "reference" and UNEXPLORED_DESCRIPTION not in self.priors:
             missing[UNEXPLORED] = UNEXPLORED_DESCRIPTION
         return missing
@@ -110,7 +133,7 @@ class GraphKnowledge:
         if zone is not None:
             for node_id in (zone, view.region_of(zone)):
                 if node_id is not None and node_id in view.nodes:
-                    prior = self.priors.get(view.nodes[node_id].description)
+                    prior = self.prior(node_id, view.nodes[node_id].description)
                     if prior is not None:
                         return float(prior)
         reference = self.unexplored_p()

@@ -363,7 +363,7 @@ class Hsg:
         if not ids:
             return None
         tau_g = ig_threshold(self.target)
-        priors = {i: self.knowledge.priors.get(view.nodes[i].description) for i in ids}
+        priors = {i: self.knowledge.prior(i, view.nodes[i].description) for i in ids}
         gains = ({i: [float(f.info_gain_cells) for f in grouped.get(i, [])] for i in ids}
                  if self.hs.evidence else {i: [1.0 + tau_g] for i in ids})
         outside_gains = ([float(f.info_gain_cells) for f in outside] if self.hs.evidence

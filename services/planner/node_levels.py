@@ -28,7 +28,7 @@ import numpy as np
 from hsgnav.contracts.messages import Frontier
 from services.planner.belief import FALLBACK_PRIOR, UNEXPLORED, ig_threshold
 from services.planner.follower import field_at
-from services.planner.graph_choice import GraphKnowledge, beyond
+from services.planner.graph_choice import GraphKnowledge, beyond, beyond_id
 from services.planner.graph_view import GraphView
 from services.planner.hsg_sim import GraphSim
 from services.planner.map_state import MapState
@@ -85,7 +85,8 @@ class Levels:
         nodes = [self._explored(r, self.by_region[r]) for r in sorted(self.by_region)]
         for u in self.openings:
             prior = (self.knowledge.unexplored_p() if u.region is None
-                     else self._prior(beyond(self.view.nodes[u.region].description)))
+                     else self._prior(beyond_id(u.region),
+                                      beyond(self.view.nodes[u.region].description)))
             nodes.append(self._unexplored(u.id, list(u.frontiers), prior))
         return self._problem(nodes, unexplored=None,
                              openings=tuple(u.id for u in self.openings), seed_offset=0)
@@ -98,19 +99,19 @@ class Levels:
         nodes = [self._explored(z, fs) for z, fs in grouped.items() if fs]
         if not nodes:
             return None
-        prior = self._prior(beyond(self.view.nodes[region_id].description))
+        prior = self._prior(beyond_id(region_id), beyond(self.view.nodes[region_id].description))
         nodes.append(self._unexplored(UNEXPLORED, in_region, prior))
         self.frontiers[UNEXPLORED] = in_region      # z* = z_u: visit(r*)
         return self._problem(nodes, unexplored=UNEXPLORED, openings=(), seed_offset=1)
 
     # --- nodes -----------------------------------------------------------------------
-    def _prior(self, description: str | None) -> float:
-        value = None if description is None else self.knowledge.priors.get(description)
+    def _prior(self, node_id: str, description: str | None) -> float:
+        value = self.knowledge.prior(node_id, description)
         return FALLBACK_PRIOR if value is None else float(value)
 
     def _explored(self, node_id: str, frontiers: list[Frontier]) -> _Node:
         node = self.view.nodes[node_id]
-        prior = self._prior(node.description)
+        prior = self._prior(node_id, node.description)
         if not self.s.evidence:
             return _Node(node_id, frontiers, prior, self.s.recall, self.view.point(node_id))
         gain = float(sum(f.info_gain_cells for f in frontiers))

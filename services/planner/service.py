@@ -376,8 +376,8 @@ class PlannerService(Service[PlannerConfig]):
                 self.node.count(f"planner.prior_errors.{exc.code.value}")
                 continue
             ids = dict(landed.key)
-            for score in reply.scores:
-                self.agent.knowledge.priors[ids[score.id]] = score.score
+            self.agent.knowledge.land({score.id: (ids[score.id], score.score)
+                                       for score in reply.scores})
 
 
 def _xy(xy) -> tuple[float, float] | None:
