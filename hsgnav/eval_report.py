@@ -10,8 +10,9 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
   on the episodes both have, with a paired bootstrap 95 % interval;
 * the same per d0 bin and per house family (:mod:`hsgnav.breakdown`), with the paired
   differences per bin and family and ``breakdown.png`` (SR and SPL against d0);
-* Table 3: the ``hsg`` runs that differ from the first ``hsg`` run in one setting (the
-  ablations), on d0 > 10 m, with their paired difference to it;
+* Table 3: the ``hsg`` runs that differ from the first ``hsg`` run (the ablations; a run
+  that differs in ``levels`` and ``horizon`` together is the curve's), on d0 > 10 m, with
+  their paired difference to it there and over all episodes;
 * the level × horizon curve (Fig. 4) when ``hsg`` runs differ only in ``horizon`` and
   ``levels``;
 * failure categories (``hsgnav.metrics.failure_category``) per run, and per episode in
@@ -190,29 +191,38 @@ def _table3(runs: Sequence[Run], reference: str | None = None) -> list[str]:
     ref = next((r for r in hsg if r.name == reference), None) or defaults_run(hsg)
     ablations = [r for r in hsg
                  if r is ref or (r.detector == ref.detector
-                                 and len(settings_diff(r, ref).split(", ")) == 1)]
+                                 and not _curve_point(settings_diff(r, ref)))]
     left_out = len(hsg) - len(ablations)
     lines += [f"Runs that differ from the reference hsg run, `{ref.name}` "
-              f"({ref.detector} detector; {settings_text(ref.settings)}), in one setting. "
-              f"Δ: that run minus the reference on their common episodes with d0 > "
-              f"{LONG_EPISODE_D0_M:g} m, with a 95 % paired bootstrap interval; SR in "
-              f"percentage points."
-              + (f" {left_out} hsg run(s) that differ in more settings are left out "
-                 f"(see the curve)." if left_out else ""), ""]
+              f"({ref.detector} detector; {settings_text(ref.settings)}). Δ: that run "
+              f"minus the reference on their common episodes with d0 > "
+              f"{LONG_EPISODE_D0_M:g} m, then on all of them, with a 95 % paired bootstrap "
+              f"interval; SR in percentage points."
+              + (f" {left_out} hsg run(s) that differ in levels and horizon together, or "
+                 f"in the detector, are left out (see the curve)." if left_out else ""), ""]
     rows = []
     for r in ablations:
         b = summarize(list(r.metrics))["long_d0_gt_10m"]
         if r is ref:
-            diff, d_sr, d_spl = "(reference)", "", ""
+            diff, deltas = "(reference)", ("", "", "", "")
         else:
             diff = settings_diff(r, ref) or "(same)"
-            d = paired_differences(r, ref)["long_d0_gt_10m"]
-            d_sr, d_spl = format_stat(d["SR_pp"], 1, 1), format_stat(d["SPL"])
+            d = paired_differences(r, ref)
+            deltas = tuple(text for key in ("long_d0_gt_10m", "overall")
+                           for text in (format_stat(d[key]["SR_pp"], 1, 1),
+                                        format_stat(d[key]["SPL"])))
         rows.append((r.name, diff, str(b["count"]), format_stat(b["SR"], 100, 1),
                      format_stat(b["SPL"]), format_stat(b["SoftSPL"]),
-                     format_stat(b["DTG_m"], 1, 2), d_sr, d_spl))
-    header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m", "ΔSR pp", "ΔSPL")
+                     format_stat(b["DTG_m"], 1, 2), *deltas))
+    header = ("run", "differs in", "n", "SR %", "SPL", "SoftSPL", "DTG m", "ΔSR pp",
+              "ΔSPL", "ΔSR pp, all", "ΔSPL, all")
     return lines + [markdown_table(header, rows), ""]
+
+
+def _curve_point(diff: str) -> bool:
+    """A run of the level × horizon curve: it differs from the reference in ``levels``
+    and ``horizon``, and in nothing else."""
+    return {part.split("=")[0] for part in diff.split(", ")} == {"levels", "horizon"}
 
 
 def _long_point(r: Run, level: Any, horizon: Any) -> dict[str, Any]:

@@ -137,7 +137,7 @@ def test_report_tables_hold_the_hand_computed_numbers(four_runs):
     # paired on the long episodes e0, e1: ΔSR = (0 - 100) / 2, ΔSPL = (0 - 1) / 2
     assert hsg_b[7].startswith("-50.0 [") and hsg_b[8].startswith("-0.500 [")
     assert table_rows(text, "hsg_c") == []      # two settings differ: only in the curve
-    assert "1 hsg run(s) that differ in more settings are left out" in text
+    assert "1 hsg run(s) that differ in levels and horizon together" in text
     assert table_rows(text, "fbe") == []
     text = section(report, "Level × horizon")
     assert "![SR and SPL against the horizon](curve.png)" in text
@@ -251,6 +251,8 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
               {"e0": "success", "e1": "success"})
     write_run(tmp_path, "noev", "hsg", {"evidence": "false"}, {"e0": "success", "e1": "never"})
     write_run(tmp_path, "l1h0", "hsg", {"levels": 1, "horizon": 0}, {"e0": "never", "e1": "never"})
+    write_run(tmp_path, "one_ru", "hsg", {"rollout": "uniform", "replan": "steps"},
+              {"e0": "never", "e1": "success"})
     assert main([str(tmp_path), "--reference", "hsg"]) == 0
     report = (tmp_path / "report.md").read_text()
     runs = section(report, "Runs")
@@ -270,7 +272,11 @@ def test_table3_takes_a_left_out_key_at_the_planners_default(tmp_path):
     assert table_rows(table3, "l2h3")[0][1] == "(same)"
     assert table_rows(table3, "noev")[0][1] == "evidence=false"
     assert table_rows(table3, "l1h0") == []        # two settings: the curve's
-    assert "1 hsg run(s) that differ in more settings are left out" in table3
+    assert "1 hsg run(s) that differ in levels and horizon together" in table3
+    # an ablation of several settings that is no point of the curve (issue 23's one r_u)
+    one_ru = table_rows(table3, "one_ru")[0]
+    assert one_ru[1] == "replan=steps, rollout=uniform"
+    assert one_ru[9].startswith("-50.0") and one_ru[10].startswith("-0.")   # all episodes
 
 
 def test_runs_on_different_package_versions_are_flagged(tmp_path):
