@@ -30,8 +30,9 @@ across sessions) is archived with the episodes it finished: those of its
 ``episodes.partial.jsonl`` (a half-written last line dropped) and those of its
 ``episodes.jsonl`` the partial file lacks; where a partial file was read, its
 ``run.json`` says ``"archived_partial": true`` (a run stopped in its first invocation has
-the ``"provisional"`` run.json ``hsgnav eval`` writes at a run's start, without counters). Copied back as ``runs/.../NAME/episodes.jsonl``,
-``hsgnav eval --resume`` at the same commit keeps them.
+the ``"provisional"`` run.json ``hsgnav eval`` writes at a run's start, without counters).
+Copied back as ``runs/.../NAME/episodes.jsonl``, ``hsgnav eval --resume`` at the same
+commit keeps them.
 
 Several directories of one name are parts of one run, split over checkouts to run side by
 side (``--episode-id`` picking each part's episodes): they are merged into ``OUT/NAME``,

@@ -20,8 +20,9 @@ and every service's counters, summed over the run's pipelines, as ``service_coun
 says a result may depend on the machine's load; a run's first invocation writes a
 provisional ``run.json``, ``"provisional": true`` without the counters and wall times, at
 its start, so that a run stopped midway can be archived with what it finished,
-benchmarks/archive_runs.py ``--partial``), service logs under ``OUT/logs/NAME/wK``, and the tables of :mod:`hsgnav.eval_report`
-(``OUT/report.md`` and its figures) over every run in ``OUT``.
+benchmarks/archive_runs.py ``--partial``), service logs under ``OUT/logs/NAME/wK``, and
+the tables of :mod:`hsgnav.eval_report` (``OUT/report.md`` and its figures) over every run
+in ``OUT``.
 """
 
 from __future__ import annotations
