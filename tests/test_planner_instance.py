@@ -12,7 +12,8 @@ import pytest
 from hsgnav.contracts import messages as m
 from hsgnav.runtime.node import RpcError
 from services.planner.agent import Task
-from services.planner.instance import InstanceGoal, InstanceSettings, brief, match
+from services.planner.instance import (InstanceGoal, InstanceSettings, brief,
+                                       hue_contradicts, match)
 from services.planner.map_state import MapState
 from services.planner.text_goal import TextGoal
 from tests.test_hsg_service import obj
@@ -53,13 +54,46 @@ def test_the_rule_keeps_the_best_matching_instance_and_never_a_rejected_one():
     assert rule.targets(state, [near, far]) == [far]
     everything = [near, far, shelf]
     rule.set_verdict(far.id, False, rule.around(far, everything))
-    assert rule.targets(state, [near, far]) == [near]
+    assert rule.targets(state, [near, far]) == []          # near is red: a hue away
+    assert rule.counts["passed_over"] == 1
+    free = InstanceGoal(InstanceSettings(verify=False))    # no-verify: the best as it is
+    free.reset(Task("armchair", instance_text=GOAL.text))
+    free.goal = GOAL
+    free.set_verdict(far.id, False, free.around(far, everything))
+    assert free.targets(state, [near, far]) == [near]
     rule.set_verdict(near.id, False, rule.around(near, everything))
     assert rule.targets(state, [near, far]) == []
     objectnav = InstanceGoal()
     objectnav.reset(Task("armchair"))
     assert objectnav.targets(state, [near, far]) == [near, far] and not objectnav.active
     assert objectnav.may_stop(near)
+
+
+def test_only_a_hue_contradiction_passes_a_candidate_over():
+    assert hue_contradicts("blue", "red") and hue_contradicts("light green", "brown")
+    assert hue_contradicts("purple", "green") and hue_contradicts("pink", "orange")
+    assert not hue_contradicts("blue", "purple") and not hue_contradicts("red", "pink")
+    assert not hue_contradicts("red", "brown")                    # a dark orange: a neighbour
+    for shade in ("white", "gray", "grey", "black", "beige", "navy"):  # lightness, off-circle
+        assert not hue_contradicts("white", shade) and not hue_contradicts(shade, "blue")
+
+
+def test_a_candidate_a_hue_away_is_passed_over_until_its_colour_vote_turns():
+    rule = InstanceGoal()
+    rule.reset(Task("armchair", instance_text=GOAL.text))
+    rule.goal = GOAL
+    green = obj(1, "armchair", 1.0, 0.0, "green")
+    assert rule.targets(_state(green), [green]) == []
+    assert rule.targets(_state(green), [green]) == [] and rule.counts["passed_over"] == 1
+    blue = obj(1, "armchair", 1.0, 0.0, "blue")              # its colour vote turned
+    assert rule.targets(_state(blue), [blue]) == [blue]
+    black = obj(2, "armchair", 1.0, 0.0, "black")            # maybe a blue in shadow
+    assert rule.targets(_state(black), [black]) == [black]   # left to the check
+    assert rule.summary() == {"passed_over": 1}
+    keep = InstanceGoal(InstanceSettings(pass_over_contradicted=False))
+    keep.reset(Task("armchair", instance_text=GOAL.text))
+    keep.goal = GOAL
+    assert keep.targets(_state(green), [green]) == [green]
 
 
 def test_a_rejected_instance_is_judged_again_once_more_is_mapped_around_it():

@@ -74,8 +74,9 @@ def test_the_described_bed_is_found_past_a_nearer_bed_of_another_colour(tmp_path
                                                                          monkeypatch, agent):
     """issue 25's acceptance: two beds in two bedrooms; the text names the farther one by
     its colour and its neighbour. The agent succeeds only at that one (the sim measures
-    success at the described instance alone): with the check before the stop it rejects
-    the nearer bed and goes on; without it, it stops there."""
+    success at the described instance alone): with the check before the stop it passes the
+    nearer bed over (its mapped colour contradicts the text) or rejects it, and goes on;
+    without it, it stops there."""
     monkeypatch.setenv("HSGNAV_SIM__WIDTH_PX", "160")
     monkeypatch.setenv("HSGNAV_SIM__HEIGHT_PX", "120")
     scenes = tmp_path / "scenes"
@@ -89,7 +90,8 @@ def test_the_described_bed_is_found_past_a_nearer_bed_of_another_colour(tmp_path
     verified, unverified = rows[:2], rows[2:]
     for row in verified:
         assert row["metrics"]["success"], (row["episode"]["episode_id"], row["metrics"])
-        assert row["planner"]["instance"].get("rejected", 0) >= 1      # the nearer bed
+        instance = row["planner"]["instance"]     # the nearer bed: its colour, as mapped,
+        assert instance.get("rejected", 0) + instance.get("passed_over", 0) >= 1  # or judged
         assert row["planner"]["instance"].get("verified", 0) >= 1
     for row in unverified:    # no check: the first bed it reaches, the nearer, wrong one
         assert not row["metrics"]["success"] and row["metrics"]["end_reason"] == "stop"

@@ -7,7 +7,10 @@ instances the follower's label rule accepts, :class:`InstanceGoal` keeps one at 
 the best by :func:`match`, never one the gateway has rejected (while nothing new is mapped
 around it: a verdict on a candidate whose related object had not been seen yet is asked
 again once more of its surroundings is mapped, unless its map record contradicts the goal,
-e.g. its colour); the follower approaches it,
+e.g. its colour), and, with ``verify`` on, never one whose mapped colour is a hue away from
+the goal's (:func:`hue_contradicts`): the check would reject it for what the map already
+shows, after an approach (such a candidate comes back when its colour vote turns; counted
+once an instance as ``passed_over``); the follower approaches it,
 and at the stop it asks :meth:`InstanceGoal.may_stop`: with ``verify`` on, only an instance
 the gateway's ``verify`` accepted may be stopped at (the paper's VLM check), and until the
 verdict lands the follower holds where it is (``Decision(..., "verify")``). ``verify`` off
@@ -24,12 +27,20 @@ within ``near_m`` of its centroid: satisfied; none mapped: unknown, since it may
 been seen yet). Size, material, shape, on/under, left/right, the door and the room are left
 to the verification, which sees more.
 
+Passing a candidate over costs the check its look, so it takes a stronger contradiction
+than the ranking: two chromatic names at least two steps apart on the hue circle
+:data:`HUE_CIRCLE` (brown as a dark orange). Shading moves a colour along lightness (a white
+bed in shadow is mapped grey, a dark purple black), not around the circle, so lightness
+names (white, grey, black, beige), hue neighbours and names off the circle are left to the
+verification.
+
 Nothing here reads the generator's attribute records or the sim's ground truth: the text,
 the mapper's instances and the gateway's answers are all it has.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import dataclass, field
 
@@ -37,14 +48,19 @@ import msgspec
 
 from hsgnav.contracts.messages import Goal, ObjectBrief, ObjectInstance
 
+log = logging.getLogger(__name__)
 SAME_COLOUR = {"gray": "grey"}     # spellings of one colour name
 SHADES = ("light", "pale", "dark", "deep")   # said before a colour; the mapper names none
+HUE_CIRCLE = ("red", "orange", "yellow", "green", "teal", "blue", "purple", "pink")  # cyclic
+HUE_OF = {"brown": "orange"}       # a dark orange
 
 
 class InstanceSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fields=True):
     """``planner.instance.*``: TextInstanceNav's goal and check."""
 
     verify: bool = True              # ask the gateway's verify before stopping (paper)
+    # with verify: a candidate whose mapped colour is a hue away is not approached
+    pass_over_contradicted: bool = True
     near_m: float = 1.5              # a "near" relation: centroids this close
     neighbour_radius_m: float = 2.5  # the candidate's neighbours sent to verify
     parse_wait_s: float = 5.0        # deadline of parse_goal
@@ -61,6 +77,16 @@ def _colour(name: str) -> str:
     words = [w for w in name.strip().lower().split() if w not in SHADES]
     name = " ".join(words)
     return SAME_COLOUR.get(name, name)
+
+
+def hue_contradicts(goal_colour: str, mapped: str) -> bool:
+    """Whether a mapped colour name is a hue away from the goal's: both on
+    :data:`HUE_CIRCLE` (after :data:`HUE_OF`), two or more steps apart (module docstring)."""
+    a, b = (HUE_OF.get(_colour(c), _colour(c)) for c in (goal_colour, mapped))
+    if a not in HUE_CIRCLE or b not in HUE_CIRCLE:
+        return False
+    steps = abs(HUE_CIRCLE.index(a) - HUE_CIRCLE.index(b))
+    return min(steps, len(HUE_CIRCLE) - steps) >= 2
 
 
 def match(goal: Goal, obj: ObjectInstance, others: list[ObjectInstance],
@@ -112,8 +138,9 @@ class InstanceGoal:
         # instance id -> the mapped instances around it when it was judged
         self.judged_with: dict[int, frozenset[int]] = {}
         self.asked: list[int] = []             # verifications to ask for (the service)
+        self.passed_over: set[int] = set()     # contradicted by their map record, ever
         self.counts = {"verified": 0, "rejected": 0, "reopened": 0, "verify_failed": 0,
-                       "holds": 0}
+                       "holds": 0, "passed_over": 0}
 
     # --- the TargetRule protocol -------------------------------------------------------
     def reset(self, task) -> None:
@@ -124,7 +151,8 @@ class InstanceGoal:
         """Nothing to keep between steps: the map's instances are read in :meth:`targets`."""
 
     def targets(self, state, candidates: list[ObjectInstance]) -> list[ObjectInstance]:
-        """The one candidate to go for: the best by :func:`match` of those not rejected."""
+        """The one candidate to go for: the best by :func:`match` of those not rejected
+        (nor, with ``verify``, a hue away from the goal's colour)."""
         if self.goal is None or not candidates:
             return candidates
         others = list(state.objects.values())
@@ -135,6 +163,17 @@ class InstanceGoal:
                 del self.verdicts[o.id]        # more is mapped around it: judge it again
                 self.counts["reopened"] += 1
         open_ = [o for o in candidates if self.verdicts.get(o.id) is not False]
+        colour = self.goal.attributes.get("color", "")
+        if colour and self.s.verify and self.s.pass_over_contradicted:
+            away = [o for o in open_ if o.color_name and hue_contradicts(colour, o.color_name)]
+            for o in away:
+                if o.id not in self.passed_over:
+                    self.passed_over.add(o.id)
+                    self.counts["passed_over"] += 1
+                    log.info("instance %d passed over: mapped %s, the goal says %s "
+                             "(%d observations)", o.id, o.color_name, colour,
+                             o.n_observations)
+            open_ = [o for o in open_ if o not in away]
         if not open_:
             return []
 
