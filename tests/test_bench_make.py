@@ -20,7 +20,8 @@ QUICK_SCENES_SHA256 = "6943da47d9b34e05a546c0e964212afc889bc6af49f9cf4aa40efa976
 # sha256 of every file of `bench make --quick` (path and bytes, in path order) at 63a1ccb:
 # a build gives these bytes on any machine (it was built twice per run before; the pin
 # says the same at half the time). A change that moves a file updates it, and says so.
-QUICK_BENCH_SHA256 = "7908fba44327dc3461067f9ce4eee97806ba492c5baca72a416676aa0aff6798"
+# Session 27: textnav.json.gz alone moved (a shade's hue counts loosely: 1 of 24 texts).
+QUICK_BENCH_SHA256 = "0e5b5a01e9e2d1ef7e8245564b952c218ab4108f9266d9bbb7d566a1aa423a22"
 
 
 def _tree_sha256(root) -> str:

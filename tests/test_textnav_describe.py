@@ -151,3 +151,24 @@ def test_every_description_is_unique_to_its_instance_among_all_objects(many_hous
         described += len(found)
         total += len(scene.objects)
     assert described / total >= 0.85   # most objects can be picked out
+
+
+
+def test_a_shade_of_the_hue_said_is_taken_for_it():
+    """A reader takes a dark blue bed for "the blue bed": the loose colour of a shade holds
+    its hue, so "blue" cannot single out a blue bed beside a dark blue one (session 27: a
+    dev episode's "blue bed next to the nightstand" had a navy twin by another)."""
+    navy = (0.14, 0.18, 0.4)
+    rooms = (Room("r0", "bedroom", rect(0, 0, 5, 4)), Room("r1", "bedroom", rect(5, 0, 10, 4)))
+    objects = (obj("b1", "bed", "r0", (2.5, 2.9), (1.4, 2.0, 0.6), BLUE),
+               obj("b2", "bed", "r1", (7.5, 2.9), (1.4, 2.0, 0.6), navy),
+               obj("n1", "nightstand", "r0", (1.0, 3.75), (0.5, 0.4, 0.55), WOOD),
+               obj("n2", "nightstand", "r1", (6.0, 3.75), (0.5, 0.4, 0.55), WOOD))
+    scene = Scene("beds", 2.5, rooms, walls(((0, 0), (10, 0)), ((10, 0), (10, 4)),
+                                            ((10, 4), (0, 4)), ((0, 4), (0, 0))), objects)
+    strict, loose = scene_facts(scene, STRICT), scene_facts(scene, LOOSE)
+    assert strict["b2"].colors == {"dark blue"} and loose["b2"].colors == {"blue", "dark blue"}
+    assert loose["b1"].colors == {"blue"}             # a mid blue is not "the dark blue bed"
+    said = texts(scene)
+    assert said["b1"] is None                          # "the blue bed ..." fits both
+    assert said["b2"] == "the dark blue bed in one of the bedrooms"

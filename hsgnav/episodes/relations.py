@@ -15,7 +15,8 @@ relation holds strictly only between objects of one room (a mirror is not above 
 behind its wall), loosely between any two:
 
 - **colour** c: :func:`~hsgnav.scene.colors.color_name` of ``color_rgb`` is c | c is
-  among its :func:`~hsgnav.scene.colors.plausible_names`.
+  among its :func:`~hsgnav.scene.colors.plausible_names` or their hues (:func:`hues`: a
+  reader takes a dark blue bed for "the blue bed").
 - **material, size, shape** v: the attribute equals v (both; a file's discrete value).
 - **on** y: |z_lo(x) − z_hi(y)| <= 0.05 m and d(c(x), F(y)) <= 0.02 m | 0.15, 0.15.
 - **next to** y: gap <= 0.5 m, height ranges overlap by >= 0.01 m | gap <= 0.8,
@@ -45,6 +46,8 @@ from dataclasses import dataclass, field
 from hsgnav.scene.colors import color_name, plausible_names
 from hsgnav.scene.model import Scene, SceneObject
 from hsgnav.scene.openings import Opening, room_openings
+
+SHADE_WORDS = ("light ", "dark ")        # the palette's shades of a hue
 
 RELATIONS = ("on", "next_to", "above", "under", "left_of", "right_of")
 
@@ -101,6 +104,11 @@ class Facts:
 
 Point = tuple[float, float]
 Polygon = tuple[Point, ...]
+
+
+def hues(names: frozenset[str]) -> frozenset[str]:
+    """Colour names with the hue of each shade added ("dark blue" → also "blue")."""
+    return names | {n.split(" ", 1)[1] for n in names if n.startswith(SHADE_WORDS)}
 
 
 def footprint(obj: SceneObject) -> Polygon:
@@ -279,7 +287,7 @@ def scene_facts(scene: Scene, lim: Limits) -> dict[str, Facts]:
                            and point_segment(c, op.a, op.b) <= lim.room_open_side}
         near = all_doors if lim.door_any_room else doors.get(x.room, [])
         by_door = any(_segment_gap(a, b, feet[i]) <= lim.door_gap for a, b in near)
-        colors = (plausible_names(x.color_rgb) if lim.plausible_colors
+        colors = (hues(plausible_names(x.color_rgb)) if lim.plausible_colors
                   else frozenset({color_name(x.color_rgb)}))
         out[x.id] = Facts(x.id, x.category, colors, dict(x.attributes),
                           frozenset(room_types), frozenset(relations), by_door, gaps)
