@@ -5,11 +5,12 @@
 episodes: runs/bench/data/textnav.json.gz
 scenes: runs/bench/data/scenes
 out: runs/bench/textnav
-runs: [oracle, greedy-semantic=greedy-semantic, fbe=fbe, vlfm=vlfm, hsg=hsg, apexnav=apexnav,
-       hsg-noverify=hsg:instance.verify=false]
+# hsg and its pair first: a run stopped early (--resume goes on) has what the claims need
+runs: [hsg=hsg, hsg-noverify=hsg:instance.verify=false, greedy-semantic=greedy-semantic, fbe=fbe,
+       oracle, apexnav=apexnav, vlfm=vlfm]
 detector: realistic
 max_steps: 500
-workers: 1
+workers: 2
 resume: true
 settings:
   sim.width_px: 320
