@@ -83,14 +83,22 @@ async def wait_for_services(node: Node, names: Sequence[str], timeout_s: float) 
         await asyncio.sleep(0.2)
 
 
+def episode_timeout(max_steps: int) -> float:
+    """How long an episode may take before the runner gives it up: 600 s, or 1.2 s a step
+    for longer episodes (a 1000-step episode on a loaded 2-core machine runs at about
+    0.6 s a step; session 27 lost two to a fixed 600 s)."""
+    return max(600.0, 1.2 * max_steps)
+
+
 class Runner:
-    def __init__(self, node: Node, *, max_steps: int = 500, episode_timeout_s: float = 600.0,
+    def __init__(self, node: Node, *, max_steps: int = 500, episode_timeout_s: float | None = None,
                  rpc_timeout_s: float = 60.0, collect_maps: bool = False,
                  summary_timeout_s: float = 5.0,
                  video: Callable[[Episode], EpisodeVideo] | None = None) -> None:
         self.node = node
         self.max_steps = max_steps
-        self.episode_timeout_s = episode_timeout_s
+        self.episode_timeout_s = (episode_timeout(max_steps) if episode_timeout_s is None
+                                  else episode_timeout_s)
         self.rpc_timeout_s = rpc_timeout_s
         self.summary_timeout_s = summary_timeout_s
         self._status = node.subscribe(channel("sim.episode_status"))

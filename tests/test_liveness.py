@@ -10,7 +10,7 @@ import time
 
 from hsgnav.contracts.messages import Heartbeat
 from hsgnav.launcher import LocalLauncher
-from hsgnav.runner import wait_for_services
+from hsgnav.runner import episode_timeout, wait_for_services
 from hsgnav.runtime.config import ZenohSettings
 from hsgnav.runtime.heartbeat import Watchdog
 from hsgnav.runtime.node import Node
@@ -208,3 +208,9 @@ def test_a_pipelines_trouble_says_whether_a_service_fell_silent():
     assert not blocked.silent and str(blocked) == "mapper stuck: event loop blocked for 130 s"
     dead = _trouble(Pipeline("sim exited (1)"), Dog({"sim": Stuck("x", silent=True)}))
     assert dead == Trouble("sim exited (1)")
+
+
+def test_a_long_episode_gets_a_longer_timeout():
+    """600 s, or 1.2 s a step: a 1000-step episode on a loaded machine (0.6 s a step) is not
+    given up at 600 s (session 27 lost two of the L x H curve's that way)."""
+    assert episode_timeout(500) == 600.0 and episode_timeout(1000) == 1200.0
