@@ -42,6 +42,10 @@ def test_the_weights_of_explored_and_unexplored_nodes_by_hand():
     assert find_probability(0.5, 0.8) == pytest.approx(0.8 * 0.5 / 0.6)
     assert find_probability(1.0, 0.8) == pytest.approx(0.8)        # nothing seen yet: ρ
     assert find_probability(0.0, 0.8) == 0.0                       # all seen: no new look
+    # relook ℓ: a visit looks again at a share ℓ of the seen part (independent looks)
+    assert find_probability(0.0, 0.8, relook=1.0) == pytest.approx(0.8)   # a full look: ρ
+    assert find_probability(0.5, 0.8, relook=0.5) == pytest.approx(0.8 * 0.55 / 0.6)
+    assert find_probability(1.0, 0.8, relook=0.5) == pytest.approx(0.8)
     assert chain_length([(0.0, 0.0), (3.0, 0.0), (1.0, 0.0)]) == pytest.approx(3.0)
     assert chain_length([(0.0, 0.0)]) == 0.0
 
@@ -142,6 +146,13 @@ def test_frontiers_that_see_nothing_new_make_nodes_a_visit_cannot_find_anything_
     assert all(q == 0.0 for a, q in finds.items() if not a.startswith("u:"))
     assert region.decide().action in finds
     assert agent.act(state).reason == "explore"
+    relook = msgspec.structs.replace(NODES, relook=1.0)    # a visit looks again: q = ρ
+    levels = Levels(state, agent.knowledge.view, agent.knowledge, state.frontiers,
+                    agent._from_agent(state), "toilet", relook, seed=0)
+    region = levels.region_level()
+    assert all(q == pytest.approx(NODES.recall) for q in region.planner.sim.find)
+    with pytest.raises(ValueError, match="relook"):
+        msgspec.structs.replace(NODES, relook=1.5)
 
 
 def test_twins_merge_into_the_graph_node_keeping_the_expected_find_mass():

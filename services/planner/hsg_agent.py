@@ -100,6 +100,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     rollout: str = "belief"          # POUCT's rollout policy: "belief" (∝ b·q / cost, no
     #                                  revisits; pouct.py) | "uniform" (the paper's)
     recall: float = 0.7              # "nodes": the detector's recall ρ on a look
+    # "nodes": the share ℓ of a node's seen part a visit looks at again (openings.py;
+    # 0 = a visit searches only what is unobserved)
+    relook: float = 0.0
     opening_link_m: float = 2.0      # "nodes": frontiers this close are one opening
     # "nodes": options of a level that tour the very same frontiers (a region whose
     # frontiers all open onto one opening): "separate" = two options, two beliefs (issue
@@ -133,9 +136,10 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
         if self.twins not in TWIN_RULES:
             raise ValueError(f"twins: must be one of {', '.join(TWIN_RULES)}, got "
                              f"'{self.twins}'")
-        if not 0 < self.recall <= 1 or self.opening_link_m < 0:
-            raise ValueError("0 < recall <= 1 and opening_link_m >= 0 are required, "
-                             f"got {self.recall}, {self.opening_link_m}")
+        if not 0 < self.recall <= 1 or self.opening_link_m < 0 or not 0 <= self.relook <= 1:
+            raise ValueError("0 < recall <= 1, opening_link_m >= 0 and 0 <= relook <= 1 are "
+                             f"required, got {self.recall}, {self.opening_link_m}, "
+                             f"{self.relook}")
         if self.replan not in REPLAN_RULES or self.replan_cap_steps < 1:
             raise ValueError(f"replan: must be {', '.join(REPLAN_RULES)} with "
                              f"replan_cap_steps >= 1, got '{self.replan}', "

@@ -117,7 +117,8 @@ class Levels:
         gain = float(sum(f.info_gain_cells for f in frontiers))
         share = unobserved_share(gain, node.area_m2, self.state.grid.cell_m)
         return _Node(node_id, frontiers, prior * not_found_yet(share, self.s.recall),
-                     find_probability(share, self.s.recall), self.view.point(node_id))
+                     find_probability(share, self.s.recall, self.s.relook),
+                     self.view.point(node_id))
 
     def _unexplored(self, node_id: str, frontiers: list[Frontier],
                     prior: float | None) -> _Node:

@@ -28,6 +28,15 @@ a probability that a visit finds the target if it is there:
 
   A node the agent has looked through has s → 0, so w(n) → p(n)(1 − ρ): it is not ruled
   out (the detector errs), and a visit there rarely finds what the first look missed.
+  With ``relook`` ℓ, a visit also looks again at a share ℓ of the seen part, where a
+  target the first look missed is found with ρ (independent looks):
+
+      q(n) = ρ · (s + ℓ (1 − s)(1 − ρ)) / (s + (1 − s)(1 − ρ))
+
+  ℓ = 0 (the default) is the formula above; ℓ = 1 makes every visit a full look, q = ρ.
+  Session 27 traced what ℓ = 0 does at H ≥ 3: nodes looked through keep 0.3 of their prior
+  but a visit can find nothing there, so the rollouts that sample the target in them only
+  pay travel, and the search stays among cheap nearby nodes.
 
 ``evidence=False`` (the "no evidence" ablation) sets w(n) = p(n), and s = 1 (q = ρ).
 The belief is Norm(w) over a level's actions; :class:`~services.planner.hsg_sim.GraphSim`
@@ -113,10 +122,13 @@ def not_found_yet(share: float, recall: float) -> float:
     return share + (1.0 - share) * (1.0 - recall)
 
 
-def find_probability(share: float, recall: float) -> float:
-    """q(n) = ρ · s / (s + (1 − s)(1 − ρ)): a visit finds the target it holds."""
+def find_probability(share: float, recall: float, relook: float = 0.0) -> float:
+    """q(n) = ρ · (s + ℓ (1 − s)(1 − ρ)) / (s + (1 − s)(1 − ρ)): a visit finds the target
+    it holds (ℓ = ``relook``, the share of the seen part looked at again)."""
     missed = not_found_yet(share, recall)
-    return recall * share / missed if missed > 0 else 0.0
+    if missed <= 0:
+        return 0.0
+    return recall * (share + relook * (1.0 - share) * (1.0 - recall)) / missed
 
 
 def chain_length(points: Sequence[tuple[float, float]]) -> float:
