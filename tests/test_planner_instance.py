@@ -12,8 +12,7 @@ import pytest
 from hsgnav.contracts import messages as m
 from hsgnav.runtime.node import RpcError
 from services.planner.agent import Task
-from services.planner.instance import (InstanceGoal, InstanceSettings, brief,
-                                       hue_contradicts, match)
+from services.planner.instance import InstanceGoal, InstanceSettings, brief, hue_contradicts, match
 from services.planner.map_state import MapState
 from services.planner.text_goal import TextGoal
 from tests.test_hsg_service import obj
