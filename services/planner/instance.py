@@ -138,7 +138,7 @@ class InstanceGoal:
         # instance id -> the mapped instances around it when it was judged
         self.judged_with: dict[int, frozenset[int]] = {}
         self.asked: list[int] = []             # verifications to ask for (the service)
-        self.passed_over: set[int] = set()     # contradicted by their map record, ever
+        self.passed_over: set[int] = set()     # ever passed over for a hue (counted once)
         self.counts = {"verified": 0, "rejected": 0, "reopened": 0, "verify_failed": 0,
                        "holds": 0, "passed_over": 0}
 
@@ -165,15 +165,15 @@ class InstanceGoal:
         open_ = [o for o in candidates if self.verdicts.get(o.id) is not False]
         colour = self.goal.attributes.get("color", "")
         if colour and self.s.verify and self.s.pass_over_contradicted:
-            away = [o for o in open_ if o.color_name and hue_contradicts(colour, o.color_name)]
-            for o in away:
-                if o.id not in self.passed_over:
+            away = {o.id for o in open_ if o.color_name and hue_contradicts(colour, o.color_name)}
+            for o in open_:
+                if o.id in away and o.id not in self.passed_over:
                     self.passed_over.add(o.id)
                     self.counts["passed_over"] += 1
-                    log.info("instance %d passed over: mapped %s, the goal says %s "
-                             "(%d observations)", o.id, o.color_name, colour,
-                             o.n_observations)
-            open_ = [o for o in open_ if o not in away]
+                    log.info("episode %s: instance %d passed over: mapped %s, the goal says %s "
+                             "(%d observations)", state.episode_uid, o.id,
+                             o.color_name, colour, o.n_observations)
+            open_ = [o for o in open_ if o.id not in away]
         if not open_:
             return []
 
