@@ -36,7 +36,8 @@ a probability that a visit finds the target if it is there:
   ℓ = 0 (the default) is the formula above; ℓ = 1 makes every visit a full look, q = ρ.
   Session 27 traced what ℓ = 0 does at H ≥ 3: nodes looked through keep 0.3 of their prior
   but a visit can find nothing there, so the rollouts that sample the target in them only
-  pay travel, and the search stays among cheap nearby nodes.
+  pay travel, and the search lingers on cheap nearby options. ℓ = 1 did not lift H = 3 on
+  the far set (53.3 % either way, ``benchmarks/results/relook_far_s27``): not adopted.
 
 ``evidence=False`` (the "no evidence" ablation) sets w(n) = p(n), and s = 1 (q = ρ).
 The belief is Norm(w) over a level's actions; :class:`~services.planner.hsg_sim.GraphSim`
