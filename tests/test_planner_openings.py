@@ -155,6 +155,28 @@ def test_frontiers_that_see_nothing_new_make_nodes_a_visit_cannot_find_anything_
         msgspec.structs.replace(NODES, relook=1.5)
 
 
+def test_seen_dropped_keeps_only_the_unobserved_part_of_a_node():
+    """planner.hsg.seen=dropped: an explored node's weight is p·s and q = ρ, so the mass a
+    visit can find (w·q = p·s·ρ) is the default's and the seen part's is gone."""
+    agent, state = setup("toilet", pose_x=4.0, hsg=NODES)
+    dropped = msgspec.structs.replace(NODES, seen="dropped")
+    problems = [Levels(state, agent.knowledge.view, agent.knowledge, state.frontiers,
+                       agent._from_agent(state), "toilet", s, seed=0).region_level()
+                for s in (NODES, dropped)]
+    kept, gone = ({a: (w, q) for a, w, q in zip(p.planner.sim.actions, p.belief,
+                                                   p.planner.sim.find, strict=True)}
+                  for p in problems)
+    explored = [a for a in kept if not a.startswith("u:")]
+    assert explored and kept.keys() == gone.keys()
+    for a in explored:
+        (w_k, q_k), (w_d, q_d) = kept[a], gone[a]
+        assert q_d == pytest.approx(NODES.recall) and w_d < w_k
+        assert w_d * q_d == pytest.approx(w_k * q_k)
+    assert all(kept[a] == gone[a] for a in kept if a.startswith("u:"))   # openings as before
+    with pytest.raises(ValueError, match="seen"):
+        msgspec.structs.replace(NODES, seen="forgotten")
+
+
 def test_twins_merge_into_the_graph_node_keeping_the_expected_find_mass():
     """planner.hsg.twins=merge: a region and an opening that tour the same frontiers 1, 2
     become the region, weight 0.2 + 0.6 and q = (0.2·0.3 + 0.6·0.7) / 0.8 = 0.6; an

@@ -70,6 +70,7 @@ AGENT = "agent"
 UNEXPLORED_RULES = ("prior", "tour", "lookahead", "nodes")
 REPLAN_RULES = ("steps", "events", "commit")
 TWIN_RULES = ("separate", "merge")
+SEEN_RULES = ("kept", "dropped")
 log = logging.getLogger(__name__)
 
 
@@ -103,6 +104,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     # "nodes": the share ℓ of a node's seen part a visit looks at again (openings.py;
     # 0 = a visit searches only what is unobserved)
     relook: float = 0.0
+    # "nodes": the belief on a node's seen part: "kept" = what the detector may have missed
+    # there, p·(1 − s)(1 − ρ); "dropped" = none, w = p·s, q = ρ (openings.py; session 28)
+    seen: str = "kept"
     opening_link_m: float = 2.0      # "nodes": frontiers this close are one opening
     # "nodes": options of a level that tour the very same frontiers (a region whose
     # frontiers all open onto one opening): "separate" = two options, two beliefs (issue
@@ -133,6 +137,9 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
         if not 0 < self.gamma <= 1 or self.lam < 0:
             raise ValueError("0 < gamma <= 1 and lam >= 0 are required, "
                              f"got {self.gamma}, {self.lam}")
+        if self.seen not in SEEN_RULES:
+            raise ValueError(f"seen: must be one of {', '.join(SEEN_RULES)}, got "
+                             f"'{self.seen}'")
         if self.twins not in TWIN_RULES:
             raise ValueError(f"twins: must be one of {', '.join(TWIN_RULES)}, got "
                              f"'{self.twins}'")

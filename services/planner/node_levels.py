@@ -116,6 +116,9 @@ class Levels:
             return _Node(node_id, frontiers, prior, self.s.recall, self.view.point(node_id))
         gain = float(sum(f.info_gain_cells for f in frontiers))
         share = unobserved_share(gain, node.area_m2, self.state.grid.cell_m)
+        if self.s.seen == "dropped":
+            return _Node(node_id, frontiers, prior * share, self.s.recall,
+                         self.view.point(node_id))
         return _Node(node_id, frontiers, prior * not_found_yet(share, self.s.recall),
                      find_probability(share, self.s.recall, self.s.relook),
                      self.view.point(node_id))

@@ -39,6 +39,15 @@ a probability that a visit finds the target if it is there:
   pay travel, and the search lingers on cheap nearby options. ℓ = 1 did not lift H = 3 on
   the far set (53.3 % either way, ``benchmarks/results/relook_far_s27``): not adopted.
 
+  With ``seen`` = "dropped", the belief keeps nothing of the seen part (the detector is
+  trusted where it looked), and n is its unobserved part alone:
+
+      w(n) = p(n) · s,    q(n) = ρ
+
+  The mass a visit can find, w·q = p·s·ρ, is the default's; what changes is the mass no
+  visit can find, which the default normalises in and every rollout that samples it
+  spends on travel alone.
+
 ``evidence=False`` (the "no evidence" ablation) sets w(n) = p(n), and s = 1 (q = ρ).
 The belief is Norm(w) over a level's actions; :class:`~services.planner.hsg_sim.GraphSim`
 draws found with q on a visit of the hypothesised node. Pure functions, no IO.
