@@ -6,7 +6,8 @@ A run directory ``OUT/<name>/`` holds ``run.json`` (``{"name", "agent", "detecto
 
 * Table 1: n, SR, SPL, SoftSPL, DTG and the share of wrong stops per run, over all
   episodes and over d0 > 10 m;
-* paired differences of every ``hsg`` run against every baseline (``fbe``, ``greedy-semantic``)
+* paired differences of every ``hsg`` run against every baseline (the registry's:
+  greedy-semantic, vlfm, apexnav, fbe)
   on the episodes both have, with a paired bootstrap 95 % interval;
 * the same per d0 bin and per house family (:mod:`hsgnav.breakdown`), with the paired
   differences per bin and family and ``breakdown.png`` (SR and SPL against d0);
@@ -125,7 +126,8 @@ def _paired_section(runs: Sequence[Run]) -> list[str]:
     base = [r for r in runs if r.agent in BASELINE_AGENTS]
     lines = ["## Paired differences (hsg − baseline)", ""]
     if not hsg or not base:
-        return lines + ["No pair of an hsg run and a baseline run (fbe, greedy-semantic).", ""]
+        return lines + ["No pair of an hsg run and a baseline run "
+                        f"({', '.join(BASELINE_AGENTS)}).", ""]
     lines += [f"Mean per-episode difference on the episodes both runs finished, with a "
               f"95 % paired bootstrap interval ({BOOTSTRAP_RESAMPLES} resamples of the "
               f"episodes, seed {BOOTSTRAP_SEED}). SR in percentage points.", ""]
@@ -240,7 +242,7 @@ def _curve_points(group: Sequence[Run]) -> list[dict[str, Any]]:
 
 
 def curve_baselines(runs: Sequence[Run], group: Sequence[Run]) -> list[dict[str, Any]]:
-    """The long-episode SR and SPL of the baseline runs (fbe, greedy-semantic) with the
+    """The long-episode SR and SPL of the baseline runs (:data:`BASELINE_AGENTS`) with the
     curve's detector: the level against which the curve's points are read."""
     if not group:
         return []
