@@ -177,6 +177,18 @@ def test_seen_dropped_keeps_only_the_unobserved_part_of_a_node():
         msgspec.structs.replace(NODES, seen="forgotten")
 
 
+def test_end_plans_reaches_both_levels_searches():
+    agent, state = setup("toilet", pose_x=4.0, hsg=NODES)
+    for setting in (False, True):
+        hsg = msgspec.structs.replace(NODES, end_plans=setting)
+        levels = Levels(state, agent.knowledge.view, agent.knowledge, state.frontiers,
+                        agent._from_agent(state), "toilet", hsg, seed=0)
+        region = levels.region_level()
+        assert region.planner.end_plans is setting
+        zones = [levels.zone_level(r) for r in levels.by_region]
+        assert all(z.planner.end_plans is setting for z in zones if z is not None)
+
+
 def test_twins_merge_into_the_graph_node_keeping_the_expected_find_mass():
     """planner.hsg.twins=merge: a region and an opening that tour the same frontiers 1, 2
     become the region, weight 0.2 + 0.6 and q = (0.2·0.3 + 0.6·0.7) / 0.8 = 0.6; an

@@ -440,3 +440,35 @@ def test_the_search_learns_that_a_node_may_have_to_be_searched_twice() -> None:
     assert result.action == "n0"
     # Q(n0) ≈ −0.1 + 10/3 + γ·(2/3)·(10/3 − 0.0) ≈ 3.23 + 2.11: far from the certain 9.9
     assert 4.0 < result.q["n0"] < 6.5
+
+
+@pytest.mark.parametrize("rollout", ["belief", "uniform"])
+def test_a_plan_that_may_end_is_not_charged_for_visits_that_cannot_pay(rollout: str) -> None:
+    """n0 1 m away, n1 150 m away (151 m from n0), half the belief each, q = 1, no
+    revisits (a revisit of the node the agent is at would be a free end). After n0 draws
+    not_found, n1 holds the target surely, but 10 − 0.1·151 < 0: a forced second visit
+    costs Q(n0) = 4.9 + 0.5·γ·(10 − 15.1) ≈ 2.5; a plan that may end keeps ≈ 4.9, the
+    expected immediate reward (less UCB's few tries of n1)."""
+    nodes = ["agent", "n0", "n1"]
+    sim = GraphSim(nodes, shortest_path_costs(nodes, [("agent", "n0", 1.0),
+                                                      ("agent", "n1", 150.0)]),
+                   agent="agent", actions=nodes[1:], revisit=False)
+    forced = POUCT(sim, horizon=2, num_sims=2000, seed=2, rollout=rollout).plan([0.5, 0.5])
+    ended = POUCT(sim, horizon=2, num_sims=2000, seed=2, rollout=rollout,
+                  end_plans=True).plan([0.5, 0.5])
+    assert forced.q["n0"] == pytest.approx(4.9 + 0.5 * 0.95 * (10 - 15.1), abs=0.15)
+    assert 4.6 < ended.q["n0"] <= 4.9 + 1e-9
+    assert set(ended.q) == {"n0", "n1"} and ended.action == forced.action == "n0"
+    again = POUCT(sim, horizon=2, num_sims=2000, seed=2, rollout=rollout, end_plans=True)
+    assert again.plan([0.5, 0.5]) == ended                       # seeded: the same answer
+
+
+def test_a_rollout_ends_where_no_visit_is_expected_to_pay() -> None:
+    sim = star_sim([1.0, 150.0])
+    planner = POUCT(sim, horizon=3, num_sims=1, end_plans=True)
+    planner._weights = [0.5, 0.5]
+    start = State(sim.node_index("agent"), 1, 0)
+    assert planner._worth_a_visit(start)                 # n0: 0.5·10 − 0.1 > 0
+    after, _, _ = sim.step(start, 0)                     # n0 visited, not found
+    assert not planner._worth_a_visit(after)             # n1: 1.0·10 − 15.1 < 0
+    assert planner._rollout(after, 1) == 0.0

@@ -86,20 +86,20 @@ class HsgSettings(msgspec.Struct, frozen=True, kw_only=True, forbid_unknown_fiel
     evidence: bool = True            # False: the "no evidence" ablation (belief = prior)
     # visit(r_u): "prior" = the tour of the frontiers of the highest prior (of the zone
     # each lies in, within unexplored_margin of the best), as greedy-semantic ranks them;
-    # "tour" = the tour of every frontier, Alg. 1's global frontier tour
-    # (docs/journal/2026-12-14-s04-issue6-eval240.md has both on the 240-episode set:
-    # prior 85.8 % / 0.440, tour 83.3 % / 0.422);
-    # "lookahead" = POUCT once more, over the frontiers grouped by the zone they border
-    # (:meth:`Hsg._lookahead`; experimental, see
-    # docs/journal/2026-12-17-s06-lookahead-seeds-300-400.md);
-    # "nodes" (the default since session 18) = issue 23's model: unexplored space as
-    # nodes, one per opening, a simulator that can be surprised (:mod:`.openings`,
-    # :mod:`.node_levels`); the model before it is unexplored="prior", rollout="uniform",
-    # replan="steps"
+    # "tour" = the tour of every frontier, Alg. 1's global frontier tour (both measured in
+    # docs/journal/2026-12-14-s04-issue6-eval240.md); "lookahead" = POUCT once more, over
+    # the frontiers grouped by the zone they border (:meth:`Hsg._lookahead`, experimental,
+    # docs/journal/2026-12-17-s06-lookahead-seeds-300-400.md); "nodes" (the default since
+    # session 18) = issue 23's model: unexplored space as nodes, one per opening, a
+    # simulator that can be surprised (:mod:`.openings`, :mod:`.node_levels`); the model
+    # before it is unexplored="prior", rollout="uniform", replan="steps"
     unexplored: str = "nodes"
     unexplored_margin: float = GREEDY_TIE_MARGIN  # greedy-semantic's ties, one concept
     rollout: str = "belief"          # POUCT's rollout policy: "belief" (∝ b·q / cost, no
     #                                  revisits; pouct.py) | "uniform" (the paper's)
+    # "nodes": a simulated plan may end after its first visit, worth 0 from there (POUCT's
+    # ``end_plans``; session 28); False: every plan takes H visits or finds the target
+    end_plans: bool = False
     recall: float = 0.7              # "nodes": the detector's recall ρ on a look
     # "nodes": the share ℓ of a node's seen part a visit looks at again (openings.py;
     # 0 = a visit searches only what is unobserved)

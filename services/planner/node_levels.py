@@ -152,6 +152,7 @@ class Levels:
             weights = [1.0] * len(nodes)
         planner = POUCT(sim, horizon=self.s.horizon, gamma=self.s.gamma,
                         num_sims=self.s.num_sims, rollout=self.s.rollout,
+                        end_plans=self.s.end_plans,
                         seed=self.seed + 7919 * self.state.step + seed_offset)
         openings = tuple(o for o in openings if o in ids)
         unexplored = unexplored if unexplored in ids else None

@@ -16,6 +16,14 @@ searched on the generative model of ``services.planner.hsg_sim`` (rewards per Eq
   revisits (issue 23, "rollouts that follow the belief"; q and c_search as the simulator
   has them, 1 and 0 by default). The simulator draws its observations from the planner's
   RNG.
+* ``end_plans`` (default False): a plan may end after its first action, with return 0
+  from there. Every history node below the root gets an action :data:`END`, and a
+  rollout ends where no legal action's expected reward b'(a)·q(a)·R_succ − λ·(c_move(a) +
+  c_search(a)) is positive, b' the belief after not_found at the nodes visited so far
+  (b'(a) ∝ b(a)·(1 − q(a)) for those). Without it every simulated plan takes H visits
+  (or finds the target): where every visit costs more than it is expected to win, a plan's
+  value is mostly the travel its forced later visits cost, which favours a first visit
+  among cheap neighbours over one far away (session 28's reading of session 27's traces).
 * Q(b, a) is the mean return of the root's child a (Eq. 9); the decision is
   argmax_a Q(b, a) (Eq. 10).
 
@@ -40,6 +48,7 @@ from typing import Literal
 from services.planner.hsg_sim import GraphSim, Observation, State
 
 ROLLOUTS = ("uniform", "belief")
+END = -1    # ``end_plans``: the action that ends a simulated plan (below the root only)
 
 
 @dataclass(frozen=True)
@@ -87,6 +96,7 @@ class POUCT:
         time_budget_s: float | None = None,
         seed: int = 0,
         rollout: str = "uniform",
+        end_plans: bool = False,
     ) -> None:
         if horizon < 0 or not 0 < gamma <= 1:
             raise ValueError("need horizon >= 0 and 0 < gamma <= 1")
@@ -105,6 +115,7 @@ class POUCT:
         self.num_sims = num_sims
         self.time_budget_s = time_budget_s
         self.rollout = rollout
+        self.end_plans = end_plans
         self._rng = random.Random(seed)
         self._weights: list[float] = []
 
@@ -161,13 +172,19 @@ class POUCT:
         if not vnode.actions:
             return 0.0
         action = self._select(vnode)
-        next_state, obs, reward = self.sim.step(state, action, self._rng)
         qnode = vnode.children[action]
+        if action == END:
+            vnode.n += 1
+            qnode.n += 1      # its value, the mean of returns of 0, stays 0
+            return 0.0
+        next_state, obs, reward = self.sim.step(state, action, self._rng)
         future = 0.0
         if not next_state.done and depth + 1 < self.horizon:
             child = qnode.children.get(obs)
             if child is None:  # expand one node per simulation, then roll out from it
-                qnode.children[obs] = _VNode(self.sim.legal_actions(next_state))
+                actions = self.sim.legal_actions(next_state)
+                qnode.children[obs] = _VNode((*actions, END) if self.end_plans and actions
+                                             else actions)
                 future = self._rollout(next_state, depth + 1)
             else:
                 future = self._simulate(next_state, child, depth + 1)
@@ -182,13 +199,26 @@ class POUCT:
         total, discount = 0.0, 1.0
         while not state.done and depth < self.horizon:
             action = self._rollout_action(state)
-            if action is None:
+            if action is None or (self.end_plans and not self._worth_a_visit(state)):
                 break
             state, _, reward = self.sim.step(state, action, self._rng)
             total += discount * reward
             discount *= self.gamma
             depth += 1
         return total
+
+    def _worth_a_visit(self, state: State) -> bool:
+        """``end_plans``: whether some legal action's expected reward is positive under
+        the belief after not_found at the nodes ``state`` has visited (module docstring)."""
+        sim = self.sim
+        post = [w * (1.0 - sim.find[a]) if state.visited >> a & 1 else w
+                for a, w in enumerate(self._weights)]
+        total = sum(post)
+        if total <= 0:
+            return False
+        return any(post[a] / total * sim.find[a] * sim.r_succ
+                   > sim.lam * sim.visit_cost(state.agent, a)
+                   for a in sim.legal_actions(state))
 
     def _rollout_action(self, state: State) -> int | None:
         actions = self.sim.legal_actions(state)
