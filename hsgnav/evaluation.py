@@ -109,11 +109,13 @@ def run_spec(spec: RunSpec, episodes: Sequence[Episode], *, out_dir: Path, scene
         for e in episodes:
             if e.episode_id in kept:
                 fh.write(result_line(spec.name, kept[e.episode_id]))
-    if not todo:   # nothing ran: the counters are the earlier invocation's, kept
+    if not todo:   # nothing ran: the earlier invocation's counters, workers and wall, kept
+        earlier_run = _recorded_run(run_dir / "run.json")
         return _finish(spec, episodes, list(kept.values()), run_dir=run_dir,
-                       scenes_dir=scenes_dir, detector=detector, workers=0,
-                       max_steps=max_steps, wall_s=0.0, pictures=False, commit=commit,
-                       settings=settings, counters=_recorded_counters(run_dir / "run.json"),
+                       scenes_dir=scenes_dir, detector=detector,
+                       workers=earlier_run["workers"], max_steps=max_steps,
+                       wall_s=earlier_run["wall_s"], pictures=False, commit=commit,
+                       settings=settings, counters=earlier_run["service_counters"],
                        experiment=experiment)
     episodes_all, episodes = episodes, todo
     chunks = deal_by_scene(episodes, workers)
@@ -293,13 +295,18 @@ def check_resume_settings(run_json: Path, settings: dict[str, str]) -> None:
                 f"({run_json}); set it as before, or run into another --out")
 
 
-def _recorded_counters(run_json: Path) -> dict[str, dict[str, int]]:
-    """The ``service_counters`` of an earlier invocation's ``run.json``; {} without."""
+def _recorded_run(run_json: Path) -> dict:
+    """What an invocation that runs nothing keeps of the earlier one's ``run.json``: its
+    ``service_counters`` ({} without), ``workers`` (0) and ``wall_s`` (0.0)."""
     try:
-        counters = json.loads(run_json.read_text(encoding="utf-8")).get("service_counters")
-    except (OSError, ValueError, AttributeError):
-        return {}
-    return counters if isinstance(counters, dict) else {}
+        earlier = json.loads(run_json.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        earlier = {}
+    earlier = earlier if isinstance(earlier, dict) else {}
+    counters, workers, wall = (earlier.get(k) for k in ("service_counters", "workers", "wall_s"))
+    return {"service_counters": counters if isinstance(counters, dict) else {},
+            "workers": workers if isinstance(workers, int) and workers >= 0 else 0,
+            "wall_s": float(wall) if isinstance(wall, int | float) and wall >= 0 else 0.0}
 
 
 def _recorded_commit(run_json: Path) -> str | None:

@@ -222,11 +222,14 @@ def test_a_resumed_run_keeps_the_episodes_it_finished(tmp_path, two_rooms_scenes
     assert meta["commit"] == now
     assert meta["episode_commits"] == dict(sorted({"0123456789ab": 1, now: 1}.items()))
     assert load_run(run_dir).episode_commits == meta["episode_commits"]
-    # a --resume with nothing left to run keeps the counters of the invocation that ran
+    # a --resume with nothing left to run keeps the counters, workers and wall time of the
+    # invocation that ran
     counters = meta["service_counters"]
-    assert counters.get("planner")
+    assert counters.get("planner") and meta["workers"] == 1 and meta["wall_s"] > 0
     assert main([*args, "--resume"]) == 0
-    assert json.loads((run_dir / "run.json").read_text())["service_counters"] == counters
+    again = json.loads((run_dir / "run.json").read_text())
+    assert again["service_counters"] == counters
+    assert (again["workers"], again["wall_s"]) == (meta["workers"], meta["wall_s"])
 
 
 def test_a_run_stopped_in_its_first_invocation_can_be_archived_and_resumed(
