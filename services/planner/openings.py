@@ -46,7 +46,8 @@ a probability that a visit finds the target if it is there:
 
   The mass a visit can find, w·q = p·s·ρ, is the default's; what changes is the mass no
   visit can find, which the default normalises in and every rollout that samples it
-  spends on travel alone.
+  spends on travel alone. Measured on the dev set: 67.5 % against the default's 77.5 %
+  (``benchmarks/results/plan_ends_s28``): not adopted.
 
 ``evidence=False`` (the "no evidence" ablation) sets w(n) = p(n), and s = 1 (q = ρ).
 The belief is Norm(w) over a level's actions; :class:`~services.planner.hsg_sim.GraphSim`

@@ -23,7 +23,10 @@ searched on the generative model of ``services.planner.hsg_sim`` (rewards per Eq
   (b'(a) ∝ b(a)·(1 − q(a)) for those). Without it every simulated plan takes H visits
   (or finds the target): where every visit costs more than it is expected to win, a plan's
   value is mostly the travel its forced later visits cost, which favours a first visit
-  among cheap neighbours over one far away (session 28's reading of session 27's traces).
+  among cheap neighbours over one far away (session 28's reading of session 27's traces;
+  where revisits are legal, the tree can already end cheaply by staying, the rollouts
+  cannot). Measured: it does not lift H = 3 on the far set (56.7 % against 53.3 %) and is
+  below the default on the dev set (``benchmarks/results/plan_ends_s28``): off by default.
 * Q(b, a) is the mean return of the root's child a (Eq. 9); the decision is
   argmax_a Q(b, a) (Eq. 10).
 
