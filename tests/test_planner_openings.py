@@ -185,8 +185,8 @@ def test_end_plans_reaches_both_levels_searches():
                         agent._from_agent(state), "toilet", hsg, seed=0)
         region = levels.region_level()
         assert region.planner.end_plans is setting
-        zones = [levels.zone_level(r) for r in levels.by_region]
-        assert all(z.planner.end_plans is setting for z in zones if z is not None)
+        zones = [z for z in map(levels.zone_level, levels.by_region) if z is not None]
+        assert zones and all(z.planner.end_plans is setting for z in zones)
 
 
 def test_twins_merge_into_the_graph_node_keeping_the_expected_find_mass():
