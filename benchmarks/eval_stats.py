@@ -5,7 +5,8 @@
 For each run (``OUT/NAME`` with ``episodes.jsonl``): the median wall time per step and
 that of the episodes that used the whole step budget (min, median, max); and, where the
 planner's summaries record it (session 16 on), the agent's own time per decision (the
-median over episodes of each episode's median and 90th percentile).
+median over episodes of each episode's median and 90th percentile, and of its slowest
+decision, with the slowest of all: session 30 on).
 
 For each run: SR, SPL, SoftSPL, DTG and the share of wrong stops (stop called, not a
 success) over all its episodes, per d0 bin and per house family (``hsgnav.breakdown``, the
@@ -85,14 +86,16 @@ def wall_line(name: str, rows: dict[str, dict]) -> str:
     return text
 
 
-def act_ms(rows: dict[str, dict]) -> tuple[list[float], list[float]] | None:
-    """Each episode's median and 90th-percentile decision time (the planner's summary,
-    ``act_ms_p50``/``act_ms_p90``), for the episodes that recorded them; None if none did."""
+def act_ms(rows: dict[str, dict]) -> tuple[list[float], list[float], list[float]] | None:
+    """Each episode's median, 90th-percentile and slowest decision time (the planner's
+    summary, ``act_ms_p50``/``act_ms_p90``/``act_ms_max``), for the episodes that recorded
+    them (the slowest: those that did, session 30 on); None if none did."""
     summaries = [r.get("planner") or {} for r in rows.values()]
     timed = [s for s in summaries if s.get("act_ms_p50", -1.0) >= 0]
     if not timed:
         return None
-    return [s["act_ms_p50"] for s in timed], [s["act_ms_p90"] for s in timed]
+    slowest = [s["act_ms_max"] for s in timed if s.get("act_ms_max", -1.0) >= 0]
+    return [s["act_ms_p50"] for s in timed], [s["act_ms_p90"] for s in timed], slowest
 
 
 def pair_line(a: str, ra: dict, b: str, rb: dict) -> str:
@@ -272,11 +275,12 @@ def main(argv: list[str] | None = None) -> None:
     if any(timed.values()):
         print()
         print("| run | episodes timed | decision ms: median of the episodes' medians "
-              "| median of their 90th percentiles |")
-        print("|---|---:|---:|---:|")
-        for name, (p50, p90) in ((n, t) for n, t in timed.items() if t):
+              "| median of their 90th percentiles | median of their slowest | slowest |")
+        print("|---|---:|---:|---:|---:|---:|")
+        for name, (p50, p90, top) in ((n, t) for n, t in timed.items() if t):
+            slowest = f"{statistics.median(top):.2f} | {max(top):.2f}" if top else "- | -"
             print(f"| {name} | {len(p50)} | {statistics.median(p50):.2f} "
-                  f"| {statistics.median(p90):.2f} |")
+                  f"| {statistics.median(p90):.2f} | {slowest} |")
     if len(runs) > 1:
         print()
         print("| run A | run B | common | both succeed | only A | only B | identical metrics "

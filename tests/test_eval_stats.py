@@ -111,14 +111,17 @@ def test_the_typed_planner_summaries_give_the_same_figures_as_the_logs(tmp_path,
                           "steps": sum(summaries[episode]["decisions"].values()),
                           "choices": {}, "as_greedy": {}, **summaries[episode],
                           "act_ms_p50": {"e0": 2.0, "e1": 4.0, "e2": 9.0}[episode],
-                          "act_ms_p90": {"e0": 5.0, "e1": 7.0, "e2": 30.0}[episode]}
+                          "act_ms_p90": {"e0": 5.0, "e1": 7.0, "e2": 30.0}[episode],
+                          **({} if episode == "e0" else      # a run from before session 30
+                             {"act_ms_max": {"e1": 80.0, "e2": 600.0}[episode]})}
     path.write_text("".join(json.dumps(r) + "\n" for r in rows))
     load_script().main([str(tmp_path / "a")])
     out = capsys.readouterr().out
     assert "| a | 2 | 8 | 88 % | 0 % | 12 % | 0 % | 1 |" in out
     assert "| a | 3 | 556 | 50 | 1 | 0 | 0 | 2 |" in out
     assert "| a | 2 | 88 % of 8 | 100 % of 7 | - | 0 % of 1 | 1 |" in out
-    assert "| a | 3 | 4.00 | 7.00 |" in out          # medians of (2, 4, 9) and (5, 7, 30)
+    # medians of (2, 4, 9) and (5, 7, 30), and of the two slowest decisions recorded
+    assert "| a | 3 | 4.00 | 7.00 | 340.00 | 600.00 |" in out
 
 
 def test_the_ways_out_are_counted_per_episode_they_touched(tmp_path, capsys):

@@ -193,6 +193,7 @@ def test_vlfm_runs_the_example_episodes_through_the_services_with_frame_scores(r
     for r in results:
         assert r.error is None and r.metrics.success, r
         assert r.planner.agent == "vlfm" and r.planner.act_ms_p50 >= 0
+        assert r.planner.act_ms_max >= r.planner.act_ms_p90 >= r.planner.act_ms_p50
     values = planner.agent.chooser.values
     assert values.scored > 0 and values.unscored == 0
     assert not any(k.startswith("planner.frame_score_errors") for k in planner.node.counters)

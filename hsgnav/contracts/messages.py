@@ -339,9 +339,11 @@ class PlannerSummary(Message):
     as_greedy: dict[str, int] = {}
     watchdogs: dict[str, int] = {}
     # the agent's own time per decision (``act``, ms; the waits for graphs, priors and
-    # frame scores not included): median and 90th percentile; -1: not recorded
+    # frame scores not included): median and 90th percentile, and the slowest decision (a
+    # re-plan: in real time at 2 Hz one over 500 ms costs the robot a tick); -1: not recorded
     act_ms_p50: float = -1.0
     act_ms_p90: float = -1.0
+    act_ms_max: float = -1.0
     # issue 24: how many answers the planner waited for at the step they were due, by kind
     # (``priors``, ``frame_scores``); with ``answer_latency_steps`` = 0 nothing is counted
     answer_waits: dict[str, int] = {}

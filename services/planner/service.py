@@ -169,6 +169,7 @@ class PlannerService(Service[PlannerConfig]):
             instance=dict(sorted(chooser.get("instance", {}).items())),
             trace=list(chooser.get("trace", [])),
             act_ms_p50=_percentile(self._act_ms, 50), act_ms_p90=_percentile(self._act_ms, 90),
+            act_ms_max=_percentile(self._act_ms, 100),
             answer_waits=dict(sorted(self._episode_waits().items())))
 
     def _episode_waits(self) -> dict[str, int]:

@@ -194,7 +194,7 @@ SAMPLES: dict[str, m.Message] = {
         choices={"visit_zone": 2, "visit_unexplored": 1},
         as_greedy={"visit_zone/same": 2, "visit_unexplored/different": 1},
         watchdogs={"frontiers_given_up": 1, "spots_given_up": 1},
-        act_ms_p50=3.5, act_ms_p90=12.25, answer_waits={"priors": 2},
+        act_ms_p50=3.5, act_ms_p90=12.25, act_ms_max=41.0, answer_waits={"priors": 2},
         trace=[_DECISION]),
     "node_option": _OPTION,
     "graph_level": _LEVEL,
